@@ -1,0 +1,5 @@
+//! The `mock-robot` process of the cell (see `spec/cell.md`).
+//!
+//! Not built yet: it arrives with issue 5. Until then this crate is an empty library and
+//! there is no `mock-robot` binary, so the supervisor reports the process as not built instead
+//! of starting something that pretends to work.

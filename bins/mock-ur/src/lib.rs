@@ -1,0 +1,5 @@
+//! The `mock-ur` process of the cell (see `spec/cell.md`).
+//!
+//! Not built yet: it arrives with issue 5. Until then this crate is an empty library and
+//! there is no `mock-ur` binary, so the supervisor reports the process as not built instead
+//! of starting something that pretends to work.

@@ -1,0 +1,5 @@
+//! The `motion` process of the cell (see `spec/cell.md`).
+//!
+//! Not built yet: it arrives with issue 4. Until then this crate is an empty library and
+//! there is no `motion` binary, so the supervisor reports the process as not built instead
+//! of starting something that pretends to work.

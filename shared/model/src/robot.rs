@@ -1,0 +1,277 @@
+//! What is sent to the robot (commands: timed joint paths, gripper moves, stop, hold) and
+//! what it reports back (its state).
+//!
+//! A joint path is a list of timed knots (t, q, qd) at most [`MAX_KNOT_GAP_S`] apart; the
+//! robot side interpolates between them (cubic Hermite) at its own control rate.
+
+use nalgebra::Vector6;
+
+use crate::pose::Pose;
+
+/// Six joint values (rad, rad/s, …) in joint order base → wrist 3.
+pub type JointVector = Vector6<f64>;
+
+/// The largest time between two knots of a joint path (s).
+pub const MAX_KNOT_GAP_S: f64 = 0.050;
+
+/// One timed point of a joint path.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Knot {
+    /// Seconds since the start of the path.
+    pub t: f64,
+    pub q: JointVector,
+    pub qd: JointVector,
+}
+
+/// A timed joint-space path, checked to be well formed.
+#[derive(Clone, Debug, PartialEq)]
+pub struct JointPath {
+    knots: Vec<Knot>,
+}
+
+/// Why a joint path is malformed.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum JointPathError {
+    #[error("a joint path needs at least one knot")]
+    Empty,
+    #[error("knot {index} has a value that is not finite")]
+    NotFinite { index: usize },
+    #[error("knot {index} starts at t={t} s; the first knot must be at t ≥ 0")]
+    NegativeStart { index: usize, t: f64 },
+    #[error("knot {index} at t={t} s does not come after the previous knot at {previous} s")]
+    NotIncreasing { index: usize, t: f64, previous: f64 },
+    #[error("knots {index} and {} are {gap:.4} s apart, more than the {MAX_KNOT_GAP_S} s allowed", index - 1)]
+    GapTooLong { index: usize, gap: f64 },
+}
+
+impl JointPath {
+    pub fn new(knots: Vec<Knot>) -> Result<JointPath, JointPathError> {
+        let first = knots.first().ok_or(JointPathError::Empty)?;
+        if first.t < 0.0 {
+            return Err(JointPathError::NegativeStart { index: 0, t: first.t });
+        }
+        for (index, k) in knots.iter().enumerate() {
+            if !k.t.is_finite() || !k.q.iter().chain(k.qd.iter()).all(|v| v.is_finite()) {
+                return Err(JointPathError::NotFinite { index });
+            }
+            if index > 0 {
+                let previous = knots[index - 1].t;
+                if k.t <= previous {
+                    return Err(JointPathError::NotIncreasing {
+                        index,
+                        t: k.t,
+                        previous,
+                    });
+                }
+                if k.t - previous > MAX_KNOT_GAP_S + 1e-12 {
+                    return Err(JointPathError::GapTooLong {
+                        index,
+                        gap: k.t - previous,
+                    });
+                }
+            }
+        }
+        Ok(JointPath { knots })
+    }
+
+    pub fn knots(&self) -> &[Knot] {
+        &self.knots
+    }
+
+    /// The path's duration (s).
+    pub fn duration(&self) -> f64 {
+        self.knots.last().map(|k| k.t).unwrap_or(0.0)
+    }
+}
+
+/// A command's id, unique per sender epoch; the robot side acks by it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct CommandId(pub u64);
+
+#[derive(Clone, Debug, PartialEq)]
+pub enum CommandKind {
+    /// Follow the timed joint path.
+    JointPath(JointPath),
+    /// Move the gripper fingers to `width_m` (0 closes fully), pressing with at most `force_n`.
+    Gripper { width_m: f64, force_n: f64 },
+    /// Stop the arm now, with the configured stopping deceleration.
+    Stop,
+    /// Hold the current position.
+    Hold,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct RobotCommand {
+    pub id: CommandId,
+    pub kind: CommandKind,
+}
+
+/// Where the robot side is with a command.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[repr(u8)]
+pub enum CommandState {
+    /// No command received yet.
+    None = 0,
+    Executing = 1,
+    Done = 2,
+    Failed = 3,
+    /// Refused without moving (malformed, beyond limits, robot not ready).
+    Rejected = 4,
+}
+
+/// RTDE `robot_mode`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[repr(i32)]
+pub enum RobotMode {
+    NoController = -1,
+    Disconnected = 0,
+    ConfirmSafety = 1,
+    Booting = 2,
+    PowerOff = 3,
+    PowerOn = 4,
+    Idle = 5,
+    Backdrive = 6,
+    Running = 7,
+    UpdatingFirmware = 8,
+}
+
+/// RTDE `safety_mode`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[repr(i32)]
+pub enum SafetyMode {
+    Normal = 1,
+    Reduced = 2,
+    ProtectiveStop = 3,
+    Recovery = 4,
+    SafeguardStop = 5,
+    SystemEmergencyStop = 6,
+    RobotEmergencyStop = 7,
+    Violation = 8,
+    Fault = 9,
+}
+
+impl CommandState {
+    pub fn from_u8(v: u8) -> Option<CommandState> {
+        use CommandState::*;
+        [None, Executing, Done, Failed, Rejected]
+            .into_iter()
+            .find(|s| *s as u8 == v)
+    }
+}
+
+impl RobotMode {
+    pub fn from_i32(v: i32) -> Option<RobotMode> {
+        use RobotMode::*;
+        [
+            NoController,
+            Disconnected,
+            ConfirmSafety,
+            Booting,
+            PowerOff,
+            PowerOn,
+            Idle,
+            Backdrive,
+            Running,
+            UpdatingFirmware,
+        ]
+        .into_iter()
+        .find(|m| *m as i32 == v)
+    }
+}
+
+impl SafetyMode {
+    pub fn from_i32(v: i32) -> Option<SafetyMode> {
+        use SafetyMode::*;
+        [
+            Normal,
+            Reduced,
+            ProtectiveStop,
+            Recovery,
+            SafeguardStop,
+            SystemEmergencyStop,
+            RobotEmergencyStop,
+            Violation,
+            Fault,
+        ]
+        .into_iter()
+        .find(|m| *m as i32 == v)
+    }
+
+    /// Normal and reduced modes allow motion; every other mode is a stop.
+    pub fn allows_motion(self) -> bool {
+        matches!(self, SafetyMode::Normal | SafetyMode::Reduced)
+    }
+}
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct GripperState {
+    pub width_m: f64,
+    pub holding: bool,
+}
+
+/// The robot as its controller reports it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RobotState {
+    pub q: JointVector,
+    pub qd: JointVector,
+    /// The flange pose in the world (base) frame.
+    pub tcp: Pose,
+    pub gripper: GripperState,
+    pub robot_mode: RobotMode,
+    pub safety_mode: SafetyMode,
+    pub program_running: bool,
+    pub last_command: Option<CommandId>,
+    pub command_state: CommandState,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn knot(t: f64) -> Knot {
+        Knot {
+            t,
+            q: JointVector::repeat(t),
+            qd: JointVector::zeros(),
+        }
+    }
+
+    #[test]
+    fn joint_paths_are_checked() {
+        assert!(JointPath::new(vec![knot(0.0), knot(0.05), knot(0.1)]).is_ok());
+        assert_eq!(JointPath::new(vec![]), Err(JointPathError::Empty));
+        assert!(matches!(
+            JointPath::new(vec![knot(0.0), knot(0.0)]),
+            Err(JointPathError::NotIncreasing { .. })
+        ));
+        assert!(matches!(
+            JointPath::new(vec![knot(0.0), knot(0.2)]),
+            Err(JointPathError::GapTooLong { .. })
+        ));
+        assert!(matches!(
+            JointPath::new(vec![knot(-1.0)]),
+            Err(JointPathError::NegativeStart { .. })
+        ));
+        assert!(matches!(
+            JointPath::new(vec![knot(f64::NAN)]),
+            Err(JointPathError::NotFinite { .. })
+        ));
+        assert_eq!(JointPath::new(vec![knot(0.0), knot(0.04)]).unwrap().duration(), 0.04);
+    }
+
+    #[test]
+    fn enums_round_trip_through_their_codes() {
+        for v in -1..=8 {
+            assert_eq!(RobotMode::from_i32(v).unwrap() as i32, v);
+        }
+        for v in 1..=9 {
+            assert_eq!(SafetyMode::from_i32(v).unwrap() as i32, v);
+        }
+        assert!(RobotMode::from_i32(9).is_none());
+        assert!(SafetyMode::from_i32(0).is_none());
+        assert!(!SafetyMode::ProtectiveStop.allows_motion());
+        for v in 0..=4 {
+            assert_eq!(CommandState::from_u8(v).unwrap() as u8, v);
+        }
+    }
+}
