@@ -1,0 +1,690 @@
+//! The sections of `cell.toml`, their defaults, and the validation of every value.
+
+use std::path::{Path, PathBuf};
+
+use copycell_model::{FileError, InputError};
+use nalgebra::Vector3;
+use serde::Deserialize;
+
+use crate::prefix::{PREFIX_ENV, Prefix};
+use crate::toml_input::from_toml;
+
+/// Selects the robot backend over `[robot] backend` (`launch.sh --robot`).
+pub const BACKEND_ENV: &str = "COPYCELL_ROBOT_BACKEND";
+/// Selects the robot host over `[robot] host` (`launch.sh --robot-host`).
+pub const HOST_ENV: &str = "COPYCELL_ROBOT_HOST";
+
+/// Values that override `cell.toml`, normally from the environment, so that every process
+/// of an instance (started with the same environment) sees the same configuration.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct Overrides {
+    /// `COPYCELL_PREFIX`
+    pub prefix: Option<String>,
+    /// `COPYCELL_ROBOT_BACKEND`
+    pub robot_backend: Option<String>,
+    /// `COPYCELL_ROBOT_HOST`
+    pub robot_host: Option<String>,
+}
+
+impl Overrides {
+    pub fn from_env() -> Overrides {
+        let var = |k: &str| std::env::var(k).ok().filter(|v| !v.is_empty());
+        Overrides {
+            prefix: var(PREFIX_ENV),
+            robot_backend: var(BACKEND_ENV),
+            robot_host: var(HOST_ENV),
+        }
+    }
+}
+
+/// A validated `cell.toml`, with every path resolved against the file's folder.
+#[derive(Clone, Debug)]
+pub struct CellConfig {
+    /// The file this configuration was read from.
+    pub source: PathBuf,
+    /// The instance's prefix (after the `COPYCELL_PREFIX` override).
+    pub prefix: Prefix,
+    pub cell: CellSection,
+    pub table: TableSection,
+    pub build_area: BuildAreaSection,
+    pub perception: PerceptionSection,
+    pub robot: RobotSection,
+    pub planner: PlannerSection,
+    pub restart: RestartSection,
+    pub log: LogSection,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct CellToml {
+    cell: CellSection,
+    #[serde(default)]
+    table: TableSection,
+    #[serde(default)]
+    build_area: BuildAreaSection,
+    perception: PerceptionSection,
+    #[serde(default)]
+    robot: RobotSection,
+    #[serde(default)]
+    planner: PlannerSection,
+    #[serde(default)]
+    restart: RestartSection,
+    #[serde(default)]
+    log: LogSection,
+}
+
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CellSection {
+    /// The iceoryx2 prefix, `[a-z0-9_]+` ending in `_`.
+    pub prefix: String,
+    /// The iceoryx2 configuration file; prefix settings here override it.
+    #[serde(default = "default_iceoryx2_config")]
+    pub iceoryx2_config: PathBuf,
+    /// The folder holding every instance's state folder (`<var_dir>/<prefix>/`).
+    #[serde(default = "default_var_dir")]
+    pub var_dir: PathBuf,
+}
+
+fn default_iceoryx2_config() -> PathBuf {
+    "iceoryx2.toml".into()
+}
+fn default_var_dir() -> PathBuf {
+    "../var".into()
+}
+
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TableSection {
+    /// Height of the table top in the world frame (m).
+    pub z: f64,
+}
+
+impl Default for TableSection {
+    fn default() -> Self {
+        Self { z: 0.0 }
+    }
+}
+
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct BuildAreaSection {
+    /// Offset from the target structure to where the copy is built (m, world frame).
+    pub offset: [f64; 3],
+}
+
+impl Default for BuildAreaSection {
+    fn default() -> Self {
+        Self {
+            offset: [0.0, -0.30, 0.0],
+        }
+    }
+}
+
+impl BuildAreaSection {
+    pub fn offset(&self) -> Vector3<f64> {
+        Vector3::from(self.offset)
+    }
+}
+
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PerceptionSection {
+    /// The object library: `objects.toml`, a JSON array of entries, or a BOP `models_info.json`.
+    pub library: PathBuf,
+    /// Camera calibration (`camera/1`) of the target image.
+    pub target_camera: PathBuf,
+    /// Camera calibration (`camera/1`) of the layout image.
+    pub layout_camera: PathBuf,
+    /// Estimates scoring below this are dropped.
+    #[serde(default = "default_threshold")]
+    pub score_threshold: f64,
+    /// A placed object matches a detection within this distance (m).
+    #[serde(default = "default_epsilon")]
+    pub epsilon_m: f64,
+    /// Density used for the masses of a BOP `models_info.json` library (kg/m³).
+    #[serde(default = "default_density")]
+    pub bop_density_kg_m3: f64,
+    /// How often the inbox is scanned (ms).
+    #[serde(default = "default_poll_ms")]
+    pub inbox_poll_ms: u64,
+    /// A file is taken once its size and time stamp have not changed for this long (ms).
+    #[serde(default = "default_settle_ms")]
+    pub inbox_settle_ms: u64,
+    /// Larger input files are rejected unread (bytes).
+    #[serde(default = "default_max_input_bytes")]
+    pub max_input_bytes: u64,
+    /// The name given to a scene when its input does not name it.
+    #[serde(default = "default_scene_name")]
+    pub scene_name: String,
+}
+
+fn default_threshold() -> f64 {
+    0.95
+}
+fn default_epsilon() -> f64 {
+    0.01
+}
+fn default_density() -> f64 {
+    700.0
+}
+fn default_poll_ms() -> u64 {
+    200
+}
+fn default_settle_ms() -> u64 {
+    300
+}
+fn default_max_input_bytes() -> u64 {
+    16 * 1024 * 1024
+}
+fn default_scene_name() -> String {
+    "scene".into()
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Backend {
+    /// `mock-robot`: simulated arm, gripper and primitives, no TCP.
+    Mock,
+    /// `ur-bridge` to a real UR5 at `robot.host`.
+    Ur,
+    /// `ur-bridge` to `mock-ur`, a stand-in controller on loopback.
+    UrSim,
+}
+
+impl Backend {
+    pub fn name(self) -> &'static str {
+        match self {
+            Backend::Mock => "mock",
+            Backend::Ur => "ur",
+            Backend::UrSim => "ur-sim",
+        }
+    }
+
+    pub fn parse(text: &str) -> Option<Backend> {
+        [Backend::Mock, Backend::Ur, Backend::UrSim]
+            .into_iter()
+            .find(|b| b.name() == text)
+    }
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum RobotModel {
+    Ur5,
+    Ur5e,
+}
+
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RobotSection {
+    pub backend: Backend,
+    pub model: RobotModel,
+    pub host: String,
+    pub rtde_port: u16,
+    pub dashboard_port: u16,
+    pub script_port: u16,
+    pub gripper_port: u16,
+    /// The mocks run their clocks this many times faster (tests); 1 for real time.
+    pub time_scale: f64,
+    pub joint_limits: JointLimits,
+}
+
+impl Default for RobotSection {
+    fn default() -> Self {
+        Self {
+            backend: Backend::Mock,
+            model: RobotModel::Ur5,
+            host: "127.0.0.1".into(),
+            rtde_port: 30004,
+            dashboard_port: 29999,
+            script_port: 30002,
+            gripper_port: 63352,
+            time_scale: 1.0,
+            joint_limits: JointLimits::default(),
+        }
+    }
+}
+
+/// Per-joint limits the cell never exceeds; they must lie within the UR5's own.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct JointLimits {
+    pub position_min_rad: [f64; 6],
+    pub position_max_rad: [f64; 6],
+    pub velocity_rad_s: [f64; 6],
+    pub acceleration_rad_s2: [f64; 6],
+}
+
+/// The UR5's own joint range (±2π) and speed (π rad/s).
+pub const UR5_POSITION_LIMIT: f64 = 2.0 * std::f64::consts::PI;
+pub const UR5_VELOCITY_LIMIT: f64 = std::f64::consts::PI;
+/// The largest joint acceleration the cell may ask for (rad/s²).
+pub const UR5_ACCELERATION_LIMIT: f64 = 15.0;
+
+impl Default for JointLimits {
+    fn default() -> Self {
+        Self {
+            position_min_rad: [
+                -UR5_POSITION_LIMIT,
+                -UR5_POSITION_LIMIT,
+                -std::f64::consts::PI,
+                -UR5_POSITION_LIMIT,
+                -UR5_POSITION_LIMIT,
+                -UR5_POSITION_LIMIT,
+            ],
+            position_max_rad: [
+                UR5_POSITION_LIMIT,
+                UR5_POSITION_LIMIT,
+                std::f64::consts::PI,
+                UR5_POSITION_LIMIT,
+                UR5_POSITION_LIMIT,
+                UR5_POSITION_LIMIT,
+            ],
+            velocity_rad_s: [1.0; 6],
+            acceleration_rad_s2: [2.0; 6],
+        }
+    }
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Search {
+    Mcts,
+    Random,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Reward {
+    Dense,
+    Sparse,
+}
+
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PlannerSection {
+    pub seed: u64,
+    /// The rollout budget; the cell never plans against a time limit.
+    pub max_rollouts: u64,
+    pub search: Search,
+    pub reward: Reward,
+    /// Guidance favours operators on detected primitives.
+    pub guided: bool,
+    pub penetration_removal: bool,
+}
+
+impl Default for PlannerSection {
+    fn default() -> Self {
+        Self {
+            seed: 0,
+            max_rollouts: 20_000,
+            search: Search::Mcts,
+            reward: Reward::Dense,
+            guided: true,
+            penetration_removal: true,
+        }
+    }
+}
+
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RestartSection {
+    /// The first restart waits this long (ms); each further one waits twice as long.
+    pub initial_backoff_ms: u64,
+    /// The backoff never grows beyond this (ms).
+    pub max_backoff_ms: u64,
+    /// At most this many restarts of one process within `window_s`; then it is given up.
+    pub max_restarts: u32,
+    pub window_s: u64,
+    /// A process that ran this long without crashing starts again from the first backoff (s).
+    pub stable_after_s: u64,
+    /// On shutdown: SIGINT, wait this long (ms), then SIGTERM …
+    pub stop_grace_ms: u64,
+    /// … wait this long (ms), then SIGKILL.
+    pub term_grace_ms: u64,
+}
+
+impl Default for RestartSection {
+    fn default() -> Self {
+        Self {
+            initial_backoff_ms: 100,
+            max_backoff_ms: 5_000,
+            max_restarts: 10,
+            window_s: 60,
+            stable_after_s: 30,
+            stop_grace_ms: 3_000,
+            term_grace_ms: 2_000,
+        }
+    }
+}
+
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LogSection {
+    /// A process log is rotated when it reaches this size (bytes).
+    pub max_bytes: u64,
+    /// How many rotated logs are kept (`<name>.log.1` …).
+    pub keep: u32,
+    /// The default tracing filter of every process (`RUST_LOG` overrides it).
+    pub level: String,
+}
+
+impl Default for LogSection {
+    fn default() -> Self {
+        Self {
+            max_bytes: 10 * 1024 * 1024,
+            keep: 3,
+            level: "info".into(),
+        }
+    }
+}
+
+impl CellConfig {
+    /// Reads, validates and resolves a `cell.toml`, applying the environment's overrides.
+    pub fn load(path: &Path) -> Result<CellConfig, FileError> {
+        let text = std::fs::read_to_string(path).map_err(|e| FileError::io(path, &e))?;
+        CellConfig::from_str(&text, path, &Overrides::from_env())
+    }
+
+    /// Like [`CellConfig::load`], from text; `path` resolves relative paths and names errors.
+    pub fn from_str(text: &str, path: &Path, overrides: &Overrides) -> Result<CellConfig, FileError> {
+        let mut raw: CellToml = from_toml(text).map_err(|e| e.in_file(path))?;
+        let env_error =
+            |var: &str, r: String| InputError::whole(format!("environment variable {var}: {r}")).in_file(path);
+        if let Some(b) = &overrides.robot_backend {
+            raw.robot.backend =
+                Backend::parse(b).ok_or_else(|| env_error(BACKEND_ENV, format!("`{b}` is not mock, ur or ur-sim")))?;
+        }
+        if let Some(h) = &overrides.robot_host {
+            raw.robot.host = h.clone();
+        }
+        let prefix_override = overrides.prefix.as_deref();
+        let base = path.parent().map(Path::to_path_buf).unwrap_or_default();
+        let resolve = |p: &Path| if p.is_absolute() { p.to_path_buf() } else { base.join(p) };
+        let prefix = match prefix_override {
+            Some(p) => Prefix::new(p).map_err(|r| env_error(PREFIX_ENV, r))?,
+            None => Prefix::new(&raw.cell.prefix).map_err(|r| InputError::field("cell.prefix", r).in_file(path))?,
+        };
+        let mut config = CellConfig {
+            source: path.to_path_buf(),
+            prefix,
+            cell: raw.cell,
+            table: raw.table,
+            build_area: raw.build_area,
+            perception: raw.perception,
+            robot: raw.robot,
+            planner: raw.planner,
+            restart: raw.restart,
+            log: raw.log,
+        };
+        config.cell.iceoryx2_config = resolve(&config.cell.iceoryx2_config);
+        config.cell.var_dir = resolve(&config.cell.var_dir);
+        config.perception.library = resolve(&config.perception.library);
+        config.perception.target_camera = resolve(&config.perception.target_camera);
+        config.perception.layout_camera = resolve(&config.perception.layout_camera);
+        config.validate().map_err(|e| e.in_file(path))?;
+        Ok(config)
+    }
+
+    fn validate(&self) -> Result<(), InputError> {
+        let file = |key: &str, p: &Path| {
+            if p.is_file() {
+                Ok(())
+            } else {
+                Err(InputError::field(
+                    key,
+                    format!("{} does not exist or is not a file", p.display()),
+                ))
+            }
+        };
+        file("cell.iceoryx2_config", &self.cell.iceoryx2_config)?;
+        file("perception.library", &self.perception.library)?;
+        file("perception.target_camera", &self.perception.target_camera)?;
+        file("perception.layout_camera", &self.perception.layout_camera)?;
+
+        finite("table.z", self.table.z)?;
+        for (i, v) in self.build_area.offset.iter().enumerate() {
+            finite(&format!("build_area.offset[{i}]"), *v)?;
+        }
+
+        let p = &self.perception;
+        if !(p.score_threshold.is_finite() && (0.0..=1.0).contains(&p.score_threshold)) {
+            return Err(InputError::field(
+                "perception.score_threshold",
+                format!("{} must lie in [0, 1]", p.score_threshold),
+            ));
+        }
+        positive("perception.epsilon_m", p.epsilon_m)?;
+        positive("perception.bop_density_kg_m3", p.bop_density_kg_m3)?;
+        at_least("perception.inbox_poll_ms", p.inbox_poll_ms, 10)?;
+        at_least("perception.max_input_bytes", p.max_input_bytes, 1024)?;
+        copycell_model::library::check_name(&p.scene_name)
+            .map_err(|r| InputError::field("perception.scene_name", r))?;
+
+        let r = &self.robot;
+        if r.host.trim().is_empty() {
+            return Err(InputError::field("robot.host", "is empty"));
+        }
+        for (key, port) in [
+            ("robot.rtde_port", r.rtde_port),
+            ("robot.dashboard_port", r.dashboard_port),
+            ("robot.script_port", r.script_port),
+            ("robot.gripper_port", r.gripper_port),
+        ] {
+            if port == 0 {
+                return Err(InputError::field(key, "port 0 is not a port"));
+            }
+        }
+        positive("robot.time_scale", r.time_scale)?;
+        r.joint_limits.validate()?;
+
+        if self.planner.max_rollouts == 0 {
+            return Err(InputError::field("planner.max_rollouts", "must be at least 1"));
+        }
+
+        let s = &self.restart;
+        at_least("restart.initial_backoff_ms", s.initial_backoff_ms, 1)?;
+        if s.max_backoff_ms < s.initial_backoff_ms {
+            return Err(InputError::field(
+                "restart.max_backoff_ms",
+                format!(
+                    "{} is below restart.initial_backoff_ms ({})",
+                    s.max_backoff_ms, s.initial_backoff_ms
+                ),
+            ));
+        }
+        at_least("restart.window_s", s.window_s, 1)?;
+
+        at_least("log.max_bytes", self.log.max_bytes, 4096)?;
+        if self.log.level.trim().is_empty() {
+            return Err(InputError::field("log.level", "is empty (use e.g. \"info\")"));
+        }
+        Ok(())
+    }
+
+    /// The instance's state folder, `var/<prefix>/`.
+    pub fn instance_dir(&self) -> PathBuf {
+        self.cell.var_dir.join(self.prefix.as_str())
+    }
+    pub fn inbox_dir(&self) -> PathBuf {
+        self.instance_dir().join("inbox")
+    }
+    pub fn rejected_dir(&self) -> PathBuf {
+        self.instance_dir().join("rejected")
+    }
+    /// Inbox files that became scenes are moved here.
+    pub fn accepted_dir(&self) -> PathBuf {
+        self.instance_dir().join("accepted")
+    }
+    pub fn state_dir(&self) -> PathBuf {
+        self.instance_dir().join("state")
+    }
+    pub fn log_dir(&self) -> PathBuf {
+        self.instance_dir().join("log")
+    }
+}
+
+impl JointLimits {
+    fn validate(&self) -> Result<(), InputError> {
+        let key = |name: &str, i: usize| format!("robot.joint_limits.{name}[{i}]");
+        for i in 0..6 {
+            let (lo, hi) = (self.position_min_rad[i], self.position_max_rad[i]);
+            finite(&key("position_min_rad", i), lo)?;
+            finite(&key("position_max_rad", i), hi)?;
+            if lo >= hi {
+                return Err(InputError::field(
+                    key("position_max_rad", i),
+                    format!("{hi} is not above position_min_rad ({lo})"),
+                ));
+            }
+            if lo < -UR5_POSITION_LIMIT - 1e-9 || hi > UR5_POSITION_LIMIT + 1e-9 {
+                return Err(InputError::field(
+                    key("position_max_rad", i),
+                    "lies beyond the UR5's ±2π joint range",
+                ));
+            }
+            let v = positive(&key("velocity_rad_s", i), self.velocity_rad_s[i])?;
+            if v > UR5_VELOCITY_LIMIT + 1e-9 {
+                return Err(InputError::field(
+                    key("velocity_rad_s", i),
+                    format!("{v} exceeds the UR5's π rad/s"),
+                ));
+            }
+            let a = positive(&key("acceleration_rad_s2", i), self.acceleration_rad_s2[i])?;
+            if a > UR5_ACCELERATION_LIMIT {
+                return Err(InputError::field(
+                    key("acceleration_rad_s2", i),
+                    format!("{a} exceeds {UR5_ACCELERATION_LIMIT} rad/s²"),
+                ));
+            }
+        }
+        Ok(())
+    }
+}
+
+fn finite(key: &str, v: f64) -> Result<f64, InputError> {
+    copycell_model::input_error::finite(key, v)
+}
+
+fn positive(key: &str, v: f64) -> Result<f64, InputError> {
+    copycell_model::input_error::positive(key, v)
+}
+
+fn at_least(key: &str, v: u64, min: u64) -> Result<u64, InputError> {
+    if v >= min {
+        Ok(v)
+    } else {
+        Err(InputError::field(key, format!("{v} is below the minimum of {min}")))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A config folder with the files `cell.toml` points at.
+    fn folder() -> PathBuf {
+        let dir = std::env::temp_dir().join(format!("copycell-config-test-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        for f in ["iceoryx2.toml", "objects.toml", "target.json", "layout.json"] {
+            std::fs::write(dir.join(f), "").unwrap();
+        }
+        dir
+    }
+
+    const MINIMAL: &str = r#"
+[cell]
+prefix = "cc_unit_"
+
+[perception]
+library = "objects.toml"
+target_camera = "target.json"
+layout_camera = "layout.json"
+"#;
+
+    fn load(text: &str) -> Result<CellConfig, FileError> {
+        CellConfig::from_str(text, &folder().join("cell.toml"), &Overrides::default())
+    }
+
+    #[test]
+    fn minimal_config_gets_defaults_and_resolved_paths() {
+        let c = load(MINIMAL).unwrap();
+        assert_eq!(c.prefix.as_str(), "cc_unit_");
+        assert_eq!(c.perception.score_threshold, 0.95);
+        assert_eq!(c.robot.backend, Backend::Mock);
+        assert_eq!(c.planner.max_rollouts, 20_000);
+        assert!(c.perception.library.is_absolute() || c.perception.library.starts_with(folder()));
+        assert!(c.instance_dir().ends_with("var/cc_unit_"));
+    }
+
+    #[test]
+    fn prefix_override_wins_and_is_checked() {
+        let path = folder().join("cell.toml");
+        let over = |prefix: Option<&str>, backend: Option<&str>| Overrides {
+            prefix: prefix.map(str::to_owned),
+            robot_backend: backend.map(str::to_owned),
+            robot_host: Some("10.0.0.5".into()),
+        };
+        let c = CellConfig::from_str(MINIMAL, &path, &over(Some("cc_env_"), Some("ur-sim"))).unwrap();
+        assert_eq!(c.prefix.as_str(), "cc_env_");
+        assert_eq!(c.robot.backend, Backend::UrSim);
+        assert_eq!(c.robot.host, "10.0.0.5");
+        let e = CellConfig::from_str(MINIMAL, &path, &over(Some("Bad"), None)).unwrap_err();
+        assert!(e.to_string().contains(PREFIX_ENV), "{e}");
+        let e = CellConfig::from_str(MINIMAL, &path, &over(None, Some("robot"))).unwrap_err();
+        assert!(e.to_string().contains(BACKEND_ENV), "{e}");
+    }
+
+    #[test]
+    fn errors_name_file_key_and_reason() {
+        let cases = [
+            (MINIMAL.replace("cc_unit_", "cc-unit"), "cell.prefix", "contains"),
+            (
+                format!("{MINIMAL}score_threshold = 1.5\n"),
+                "perception.score_threshold",
+                "[0, 1]",
+            ),
+            (
+                format!("{MINIMAL}[robot]\nbackend = \"real\"\n"),
+                "robot.backend",
+                "unknown variant",
+            ),
+            (
+                format!("{MINIMAL}[robot.joint_limits]\nvelocity_rad_s = [1, 1, 1, 1, 1, 4]\n"),
+                "robot.joint_limits.velocity_rad_s[5]",
+                "exceeds",
+            ),
+            (
+                format!("{MINIMAL}[restart]\ninitial_backoff_ms = 500\nmax_backoff_ms = 100\n"),
+                "restart.max_backoff_ms",
+                "below",
+            ),
+            (
+                MINIMAL.replace("objects.toml", "missing.toml"),
+                "perception.library",
+                "does not exist",
+            ),
+            (
+                format!("{MINIMAL}[table]\nz = 0.0\nheight = 1\n"),
+                "table.height",
+                "unknown field `height`",
+            ),
+        ];
+        for (text, key, reason) in cases {
+            let e = load(&text).unwrap_err();
+            assert_eq!(e.error.field.as_deref(), Some(key), "{e}");
+            assert!(e.error.reason.contains(reason), "{e}");
+            assert!(e.to_string().contains("cell.toml"), "{e}");
+        }
+        let e = load(&format!("{MINIMAL}[nonsense]\n")).unwrap_err();
+        assert!(e.to_string().contains("unknown field `nonsense`"), "{e}");
+    }
+
+    #[test]
+    fn the_shipped_config_is_valid() {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/cell.toml");
+        let c = CellConfig::from_str(&std::fs::read_to_string(&path).unwrap(), &path, &Overrides::default()).unwrap();
+        assert_eq!(c.prefix.as_str(), "copycell_");
+    }
+}

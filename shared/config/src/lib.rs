@@ -1,0 +1,19 @@
+//! `cell.toml`: the configuration every process of a cell instance reads.
+//!
+//! Read with serde + toml, then validated value by value. Unknown keys are errors, and every
+//! error names the file, the key and what is wrong. Relative paths are relative to the
+//! folder holding `cell.toml`. The iceoryx2 prefix comes from `[cell] prefix`, overridden by
+//! the `COPYCELL_PREFIX` environment variable; it also names the instance's state folder
+//! `var/<prefix>/`.
+
+mod cell_config;
+pub mod durable;
+mod prefix;
+mod toml_input;
+
+pub use cell_config::{
+    BACKEND_ENV, Backend, BuildAreaSection, CellConfig, CellSection, HOST_ENV, JointLimits, LogSection, Overrides,
+    PerceptionSection, PlannerSection, RestartSection, RobotModel, RobotSection, TableSection,
+};
+pub use prefix::{PREFIX_ENV, Prefix};
+pub use toml_input::from_toml;
