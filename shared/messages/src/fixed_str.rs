@@ -1,0 +1,100 @@
+//! Fixed-capacity strings for messages: zero-padded bytes, no allocation.
+
+use bytemuck::Zeroable;
+use iceoryx2::prelude::ZeroCopySend;
+
+use crate::MessageError;
+
+/// Up to `N` bytes of UTF-8, zero-padded; the text ends at the first zero byte.
+#[derive(Clone, Copy, PartialEq, Eq, ZeroCopySend, Zeroable)]
+#[repr(C)]
+pub struct FixedStr<const N: usize> {
+    bytes: [u8; N],
+}
+
+impl<const N: usize> FixedStr<N> {
+    /// Stores `value` exactly, or fails if it is too long or holds a zero byte. `what`
+    /// names the field in the error; it is only called on failure.
+    pub fn set(&mut self, value: &str, what: impl FnOnce() -> String) -> Result<(), MessageError> {
+        if value.len() > N {
+            return Err(MessageError::TooLong {
+                what: what(),
+                value: value.into(),
+                len: value.len(),
+                max: N,
+            });
+        }
+        if value.bytes().any(|b| b == 0) {
+            return Err(MessageError::invalid(what(), "text holds a NUL byte"));
+        }
+        self.bytes = [0; N];
+        self.bytes[..value.len()].copy_from_slice(value.as_bytes());
+        Ok(())
+    }
+
+    /// Stores as much of `value` as fits, cut at a character boundary (for free text).
+    pub fn set_truncated(&mut self, value: &str) {
+        let mut end = value.len().min(N);
+        while !value.is_char_boundary(end) {
+            end -= 1;
+        }
+        let cut = value[..end].split('\0').next().unwrap_or("");
+        self.bytes = [0; N];
+        self.bytes[..cut.len()].copy_from_slice(cut.as_bytes());
+    }
+
+    pub fn from_str_truncated(value: &str) -> Self {
+        let mut s = Self::zeroed();
+        s.set_truncated(value);
+        s
+    }
+
+    /// The stored text; fails on bytes that are not UTF-8 (`what` names the field).
+    pub fn get(&self, what: impl FnOnce() -> String) -> Result<&str, MessageError> {
+        let len = self.bytes.iter().position(|b| *b == 0).unwrap_or(N);
+        std::str::from_utf8(&self.bytes[..len]).map_err(|_| MessageError::invalid(what(), "text is not UTF-8"))
+    }
+
+    /// The stored text as an owned string.
+    pub fn to_string(&self, what: impl FnOnce() -> String) -> Result<String, MessageError> {
+        self.get(what).map(str::to_owned)
+    }
+
+    /// The stored text, with invalid bytes replaced (for logs and tools).
+    pub fn lossy(&self) -> String {
+        let len = self.bytes.iter().position(|b| *b == 0).unwrap_or(N);
+        String::from_utf8_lossy(&self.bytes[..len]).into_owned()
+    }
+}
+
+impl<const N: usize> core::fmt::Debug for FixedStr<N> {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        write!(f, "{:?}", self.lossy())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn stores_exactly_or_refuses() {
+        let mut s = FixedStr::<8>::zeroed();
+        let id = || "id".to_owned();
+        s.set("L12", id).unwrap();
+        assert_eq!(s.get(id).unwrap(), "L12");
+        s.set("12345678", id).unwrap();
+        assert_eq!(s.get(id).unwrap(), "12345678");
+        assert!(matches!(s.set("123456789", id), Err(MessageError::TooLong { .. })));
+        assert!(s.set("a\0b", id).is_err());
+    }
+
+    #[test]
+    fn truncates_free_text_at_char_boundaries() {
+        let s = FixedStr::<4>::from_str_truncated("aé€x");
+        assert_eq!(s.get(|| "t".into()).unwrap(), "aé");
+        let bad = FixedStr::<2> { bytes: [0xff, 0xfe] };
+        assert!(bad.get(|| "t".into()).is_err());
+        assert_eq!(bad.lossy(), "\u{fffd}\u{fffd}");
+    }
+}

@@ -1,0 +1,124 @@
+//! `cell/robot/state`: what the robot side reports at its control rate.
+
+use bytemuck::Zeroable;
+use copycell_model::{CommandId, CommandState, GripperState, JointVector, RobotMode, RobotState, SafetyMode};
+use iceoryx2::prelude::ZeroCopySend;
+
+use crate::header::Header;
+use crate::pose_msg::PoseMsg;
+use crate::{Message, MessageError};
+
+#[derive(Clone, Copy, Debug, ZeroCopySend, Zeroable)]
+#[repr(C)]
+#[type_name("copycell::RobotStateMsg")]
+pub struct RobotStateMsg {
+    pub header: Header,
+    pub q: [f64; 6],
+    pub qd: [f64; 6],
+    pub tcp: PoseMsg,
+    pub gripper_width_m: f64,
+    /// RTDE `robot_mode` and `safety_mode` codes.
+    pub robot_mode: i32,
+    pub safety_mode: i32,
+    pub gripper_holding: u8,
+    pub program_running: u8,
+    /// [`CommandState`] code.
+    pub command_state: u8,
+    pub reserved: u8,
+    pub reserved2: u32,
+    /// The last command received, 0 if none.
+    pub last_command_id: u64,
+}
+
+impl Message for RobotStateMsg {
+    const SCHEMA_VERSION: u32 = 1;
+    const KIND: &'static str = "robot state";
+    fn header(&self) -> &Header {
+        &self.header
+    }
+    fn header_mut(&mut self) -> &mut Header {
+        &mut self.header
+    }
+}
+
+impl RobotStateMsg {
+    pub fn fill(&mut self, s: &RobotState) {
+        self.q = s.q.into();
+        self.qd = s.qd.into();
+        self.tcp = PoseMsg::from_pose(&s.tcp);
+        self.gripper_width_m = s.gripper.width_m;
+        self.gripper_holding = u8::from(s.gripper.holding);
+        self.robot_mode = s.robot_mode as i32;
+        self.safety_mode = s.safety_mode as i32;
+        self.program_running = u8::from(s.program_running);
+        self.last_command_id = s.last_command.map_or(0, |c| c.0);
+        self.command_state = s.command_state as u8;
+    }
+
+    pub fn to_domain(&self) -> Result<RobotState, MessageError> {
+        if !self
+            .q
+            .iter()
+            .chain(&self.qd)
+            .chain([&self.gripper_width_m])
+            .all(|v| v.is_finite())
+        {
+            return Err(MessageError::invalid(
+                "robot state",
+                "joint or gripper value is not finite",
+            ));
+        }
+        Ok(RobotState {
+            q: JointVector::from(self.q),
+            qd: JointVector::from(self.qd),
+            tcp: self.tcp.to_pose(|| "tcp".into())?,
+            gripper: GripperState {
+                width_m: self.gripper_width_m,
+                holding: self.gripper_holding != 0,
+            },
+            robot_mode: RobotMode::from_i32(self.robot_mode)
+                .ok_or_else(|| MessageError::invalid("robot_mode", format!("unknown code {}", self.robot_mode)))?,
+            safety_mode: SafetyMode::from_i32(self.safety_mode)
+                .ok_or_else(|| MessageError::invalid("safety_mode", format!("unknown code {}", self.safety_mode)))?,
+            program_running: self.program_running != 0,
+            last_command: (self.last_command_id != 0).then_some(CommandId(self.last_command_id)),
+            command_state: CommandState::from_u8(self.command_state).ok_or_else(|| {
+                MessageError::invalid("command_state", format!("unknown code {}", self.command_state))
+            })?,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::testing::zeroed;
+    use copycell_model::Pose;
+    use nalgebra::{UnitQuaternion, Vector3};
+
+    #[test]
+    fn round_trip_is_exact() {
+        let state = RobotState {
+            q: JointVector::new(0.3, -1.2, 1.5, -1.9, -1.57, 0.4),
+            qd: JointVector::new(0.01, 0.0, -0.02, 0.0, 0.0, 1e-9),
+            tcp: Pose::new(
+                Vector3::new(-0.565522, -0.289258, 0.289857),
+                UnitQuaternion::from_euler_angles(0.1, 0.2, 0.3),
+            ),
+            gripper: GripperState {
+                width_m: 0.04,
+                holding: true,
+            },
+            robot_mode: RobotMode::Running,
+            safety_mode: SafetyMode::ProtectiveStop,
+            program_running: true,
+            last_command: Some(CommandId(17)),
+            command_state: CommandState::Failed,
+        };
+        let mut msg = zeroed::<RobotStateMsg>();
+        msg.fill(&state);
+        assert_eq!(msg.to_domain().unwrap(), state);
+        msg.safety_mode = 0;
+        assert!(msg.to_domain().is_err());
+    }
+}
