@@ -1,0 +1,246 @@
+//! Operator commands (`cell/control`): request/response, one reply per serving process.
+//!
+//! Every cell process runs a [`ControlServer`] and answers each command, if only to say
+//! that it does not handle it. `copycell pause|resume|…` uses a [`ControlClient`], which
+//! waits for the replies of every server the request reached.
+
+use std::time::{Duration, Instant};
+
+use copycell_messages::{ControlReplyMsg, ControlRequestMsg, Header, Message, monotonic_ns, process_epoch_ns};
+use copycell_model::{ControlCommand, ControlReply};
+use iceoryx2::port::client::Client;
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::server::Server;
+
+use crate::Ipc;
+use crate::channels::CONTROL;
+use crate::error::TransportError;
+use crate::node::{CellNode, is_transient};
+
+type ControlService =
+    iceoryx2::service::port_factory::request_response::PortFactory<Ipc, ControlRequestMsg, (), ControlReplyMsg, ()>;
+
+impl CellNode {
+    fn open_control(&self) -> Result<ControlService, TransportError> {
+        let name = Self::service_name(CONTROL.name)?;
+        self.retrying(
+            || {
+                self.node()
+                    .service_builder(&name)
+                    .request_response::<ControlRequestMsg, ControlReplyMsg>()
+                    .max_servers(CONTROL.max_servers)
+                    .max_clients(CONTROL.max_clients)
+                    .max_nodes(CONTROL.max_nodes)
+                    .max_active_requests_per_client(CONTROL.max_active_requests_per_client)
+                    .max_response_buffer_size(CONTROL.max_response_buffer_size)
+                    .enable_safe_overflow_for_requests(true)
+                    .enable_safe_overflow_for_responses(true)
+                    .open_or_create()
+            },
+            is_transient,
+            |reason| TransportError::Service {
+                channel: CONTROL.name,
+                reason,
+            },
+        )
+    }
+
+    /// Serves operator commands for this process.
+    pub fn control_server(&self) -> Result<ControlServer, TransportError> {
+        let service = self.open_control()?;
+        let server = self.retrying(
+            || service.server_builder().create(),
+            is_transient,
+            |reason| TransportError::Port {
+                channel: CONTROL.name,
+                port: "server",
+                reason,
+            },
+        )?;
+        let event = self.open_event(CONTROL.name, CONTROL.max_servers, CONTROL.max_nodes)?;
+        let listener = self.retrying(
+            || event.listener_builder().create(),
+            is_transient,
+            |reason| TransportError::Port {
+                channel: CONTROL.name,
+                port: "listener",
+                reason,
+            },
+        )?;
+        Ok(ControlServer {
+            server,
+            listener,
+            responder: self.name().to_owned(),
+        })
+    }
+
+    /// Sends operator commands.
+    pub fn control_client(&self) -> Result<ControlClient, TransportError> {
+        let service = self.open_control()?;
+        let client = self.retrying(
+            || service.client_builder().create(),
+            is_transient,
+            |reason| TransportError::Port {
+                channel: CONTROL.name,
+                port: "client",
+                reason,
+            },
+        )?;
+        let event = self.open_event(CONTROL.name, CONTROL.max_servers, CONTROL.max_nodes)?;
+        let notifier = self.retrying(
+            || event.notifier_builder().create(),
+            is_transient,
+            |reason| TransportError::Port {
+                channel: CONTROL.name,
+                port: "notifier",
+                reason,
+            },
+        )?;
+        Ok(ControlClient {
+            client,
+            notifier,
+            sequence: 0,
+        })
+    }
+}
+
+fn header<M: Message>(sequence: u64) -> Header {
+    Header {
+        schema_version: M::SCHEMA_VERSION,
+        reserved: 0,
+        sequence,
+        stamp_ns: monotonic_ns(),
+        sender_epoch_ns: process_epoch_ns(),
+    }
+}
+
+pub struct ControlServer {
+    server: Server<Ipc, ControlRequestMsg, (), ControlReplyMsg, ()>,
+    listener: Listener<Ipc>,
+    responder: String,
+}
+
+impl ControlServer {
+    /// The listener to attach to a WaitSet; it wakes when a command arrives.
+    pub fn listener(&self) -> &Listener<Ipc> {
+        &self.listener
+    }
+
+    /// Answers every pending command with `handle`'s outcome and detail. A request of
+    /// another schema version, or with an unknown command, is answered as not handled.
+    pub fn serve(
+        &self,
+        mut handle: impl FnMut(ControlCommand) -> (copycell_model::ControlOutcome, String),
+    ) -> Result<usize, TransportError> {
+        let _ = self.listener.try_wait(|_| {});
+        let mut served = 0;
+        while let Some(request) = self
+            .server
+            .receive()
+            .map_err(|e| TransportError::io(CONTROL.name, "receive", e))?
+        {
+            let msg = request.payload();
+            let reply = match (
+                msg.header.schema_version == ControlRequestMsg::SCHEMA_VERSION,
+                msg.to_domain(),
+            ) {
+                (true, Ok(command)) => {
+                    let (outcome, detail) = handle(command);
+                    tracing::info!(command = %command, ?outcome, "{detail}");
+                    ControlReply {
+                        responder: self.responder.clone(),
+                        command,
+                        outcome,
+                        detail,
+                    }
+                }
+                (false, _) => {
+                    tracing::error!(
+                        "ignoring a control request of schema version {} (this process reads version {})",
+                        msg.header.schema_version,
+                        ControlRequestMsg::SCHEMA_VERSION
+                    );
+                    continue;
+                }
+                (true, Err(e)) => {
+                    tracing::error!("rejecting a malformed control request: {e}");
+                    continue;
+                }
+            };
+            let response = request
+                .loan_uninit()
+                .map_err(|e| TransportError::io(CONTROL.name, "loan reply", e))?;
+            // SAFETY: ControlReplyMsg is Zeroable; the zeroed payload is initialised.
+            let mut response = unsafe {
+                let mut r = response;
+                r.payload_mut().as_mut_ptr().write_bytes(0, 1);
+                r.assume_init()
+            };
+            let out = response.payload_mut();
+            out.fill(&reply).map_err(|source| TransportError::Message {
+                channel: CONTROL.name,
+                source,
+            })?;
+            out.header = header::<ControlReplyMsg>(served as u64 + 1);
+            response
+                .send()
+                .map_err(|e| TransportError::io(CONTROL.name, "send reply", e))?;
+            served += 1;
+        }
+        Ok(served)
+    }
+}
+
+pub struct ControlClient {
+    client: Client<Ipc, ControlRequestMsg, (), ControlReplyMsg, ()>,
+    notifier: Notifier<Ipc>,
+    sequence: u64,
+}
+
+impl ControlClient {
+    /// Sends `command` to every serving process and collects their replies until each has
+    /// answered or `timeout` passes. Returns the replies and how many servers it reached.
+    pub fn send(
+        &mut self,
+        command: ControlCommand,
+        timeout: Duration,
+    ) -> Result<(Vec<ControlReply>, usize), TransportError> {
+        let request = self
+            .client
+            .loan_uninit()
+            .map_err(|e| TransportError::io(CONTROL.name, "loan request", e))?;
+        self.sequence += 1;
+        // SAFETY: ControlRequestMsg is Zeroable; the zeroed payload is initialised.
+        let mut request = unsafe {
+            let mut r = request;
+            r.payload_mut().as_mut_ptr().write_bytes(0, 1);
+            r.assume_init()
+        };
+        let msg = request.payload_mut();
+        msg.fill(command);
+        msg.header = header::<ControlRequestMsg>(self.sequence);
+        let pending = request
+            .send()
+            .map_err(|e| TransportError::io(CONTROL.name, "send request", e))?;
+        self.notifier
+            .notify()
+            .map_err(|e| TransportError::io(CONTROL.name, "notify", e))?;
+        let reached = pending.number_of_server_connections();
+        let deadline = Instant::now() + timeout;
+        let mut replies = Vec::new();
+        while replies.len() < reached && Instant::now() < deadline {
+            match pending
+                .receive()
+                .map_err(|e| TransportError::io(CONTROL.name, "receive reply", e))?
+            {
+                Some(response) => match response.payload().to_domain() {
+                    Ok(reply) => replies.push(reply),
+                    Err(e) => tracing::error!("ignoring a malformed control reply: {e}"),
+                },
+                None => std::thread::sleep(Duration::from_millis(2)),
+            }
+        }
+        Ok((replies, reached))
+    }
+}
