@@ -1,0 +1,176 @@
+//! Building a scene from its input files: target and layout estimates, their cameras and
+//! the library. Used by `perception convert`, by scene folders and by the inbox.
+
+use std::path::{Path, PathBuf};
+
+use copycell_model::{Camera, FileError, InputError, Library, Scene};
+
+use crate::ingest::{self, IngestSettings, Role};
+use crate::input_file::{EstimateFile, read_estimates, read_text};
+
+/// The files of one scene.
+#[derive(Clone, Debug)]
+pub struct SceneFiles {
+    pub target: PathBuf,
+    pub target_camera: Option<PathBuf>,
+    pub layout: PathBuf,
+    pub layout_camera: Option<PathBuf>,
+}
+
+/// Reads a `camera/1` file.
+pub fn read_camera(path: &Path, max_bytes: u64) -> Result<Camera, FileError> {
+    let text = read_text(path, max_bytes)?;
+    Camera::from_json_str(&text).map_err(|e| e.in_file(path))
+}
+
+/// Reads every file and builds the validated scene. Errors name the file they are in.
+pub fn convert(
+    files: &SceneFiles,
+    library: &Library,
+    settings: &IngestSettings,
+    max_bytes: u64,
+) -> Result<Scene, FileError> {
+    let target_camera = files
+        .target_camera
+        .as_deref()
+        .map(|p| read_camera(p, max_bytes))
+        .transpose()?;
+    let layout_camera = files
+        .layout_camera
+        .as_deref()
+        .map(|p| read_camera(p, max_bytes))
+        .transpose()?;
+    let target_file = read_estimates(&files.target, max_bytes)?;
+    let layout_file = read_estimates(&files.layout, max_bytes)?;
+
+    let target = ingest::world_estimates(
+        &target_file,
+        target_camera.as_ref(),
+        library,
+        settings.threshold,
+        Role::Target,
+    )
+    .map_err(|e| e.in_file(&files.target))?;
+    let layout = ingest::world_estimates(
+        &layout_file,
+        layout_camera.as_ref(),
+        library,
+        settings.threshold,
+        Role::Layout,
+    )
+    .map_err(|e| e.in_file(&files.layout))?;
+    let layout = ingest::layout(&layout).map_err(|e| e.in_file(&files.layout))?;
+    // A target given as a scene keeps that scene's camera unless one is given.
+    let camera = target_camera.or_else(|| match &target_file {
+        EstimateFile::Scene(s) => s.camera.clone(),
+        _ => None,
+    });
+    ingest::scene(library.clone(), layout, ingest::detections(&target), camera, settings)
+        .map_err(|e| scene_error(e, files))
+}
+
+/// A scene-level error (empty layout, …) belongs to the file that caused it.
+fn scene_error(e: InputError, files: &SceneFiles) -> FileError {
+    let path = if e.field.as_deref().is_some_and(|f| f.starts_with("target")) {
+        &files.target
+    } else {
+        &files.layout
+    };
+    e.in_file(path)
+}
+
+/// The files of a scene folder: `target.csv` (or `target.json`), `layout.csv` (or
+/// `layout.json`), and optionally `target-camera.json` and `layout-camera.json`, else the
+/// configured cameras. Returns `None` when the folder holds a `scene.json` instead.
+pub fn scene_folder_files(
+    dir: &Path,
+    default_target_camera: &Path,
+    default_layout_camera: &Path,
+) -> Result<Option<SceneFiles>, FileError> {
+    if dir.join("scene.json").is_file() {
+        return Ok(None);
+    }
+    let pick = |stem: &str| {
+        ["csv", "json"].iter().map(|ext| dir.join(format!("{stem}.{ext}"))).find(|p| p.is_file()).ok_or_else(|| {
+            InputError::whole(format!(
+                "a scene folder holds scene.json, or {stem}.csv (or {stem}.json) beside the other detection file; {stem}.* is missing"
+            ))
+            .in_file(dir)
+        })
+    };
+    let camera = |name: &str, default: &Path| {
+        let p = dir.join(name);
+        Some(if p.is_file() { p } else { default.to_path_buf() })
+    };
+    Ok(Some(SceneFiles {
+        target: pick("target")?,
+        target_camera: camera("target-camera.json", default_target_camera),
+        layout: pick("layout")?,
+        layout_camera: camera("layout-camera.json", default_layout_camera),
+    }))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::library_file::load_library;
+
+    fn config_dir() -> PathBuf {
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config")
+    }
+
+    fn settings() -> IngestSettings {
+        IngestSettings {
+            threshold: 0.95,
+            table_z: 0.0,
+            epsilon_m: 0.01,
+            name: "demo".into(),
+        }
+    }
+
+    /// The hand-made demo converts into the poses of its ground truth (within its noise).
+    #[test]
+    fn the_demo_matches_its_ground_truth() {
+        let dir = config_dir().join("demo");
+        let library = load_library(&config_dir().join("objects.toml"), 700.0, 1 << 20).unwrap();
+        let files = scene_folder_files(&dir, Path::new("/none"), Path::new("/none"))
+            .unwrap()
+            .unwrap();
+        let scene = convert(&files, &library, &settings(), 1 << 20).unwrap();
+        let truth: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(dir.join("truth.json")).unwrap()).unwrap();
+        let position = |v: &serde_json::Value| {
+            let p = &v["pose"]["position"];
+            nalgebra::Vector3::new(p[0].as_f64().unwrap(), p[1].as_f64().unwrap(), p[2].as_f64().unwrap())
+        };
+        let truth_target: Vec<_> = truth["target"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .filter(|t| t["detected"].as_bool().unwrap())
+            .collect();
+        assert_eq!(
+            scene.target.len(),
+            truth_target.len(),
+            "the low-score false positive is filtered"
+        );
+        for (d, t) in scene.target.iter().zip(&truth_target) {
+            assert_eq!(d.type_name, t["type"].as_str().unwrap());
+            assert!(
+                (d.pose.position() - position(t)).norm() < 0.002,
+                "{} off by {}",
+                d.type_name,
+                (d.pose.position() - position(t)).norm()
+            );
+            let tilt = (d.pose.rotation() * nalgebra::Vector3::z()).z;
+            assert!(tilt > 0.9999, "detections are upright");
+        }
+        let truth_layout = truth["layout"].as_array().unwrap();
+        assert_eq!(scene.layout.len(), truth_layout.len());
+        for (p, t) in scene.layout.iter().zip(truth_layout) {
+            assert_eq!(p.id, t["id"].as_str().unwrap());
+            assert!((p.pose.position() - position(t)).norm() < 0.002);
+        }
+        assert!(scene.camera.is_some(), "the target camera travels with the scene");
+    }
+}
