@@ -1,0 +1,17 @@
+//! The `copycell` command: `copycell up` supervises the cell's processes; the other
+//! subcommands are the operator's tools.
+//!
+//! - [`process_spec`]: which processes a cell runs for its robot backend.
+//! - [`supervisor`]: spawning, restarting with backoff ([`restart_policy`]), ordered stop,
+//!   logs ([`log_sink`]).
+//! - [`scene_input`]: `--scene`, checked and dropped into the inbox.
+//! - [`once`]: when a `--once` run is over, and with which exit code.
+//! - [`operator`]: the replies to `pause|resume|cancel|recover|stop`.
+
+pub mod log_sink;
+pub mod once;
+pub mod operator;
+pub mod process_spec;
+pub mod restart_policy;
+pub mod scene_input;
+pub mod supervisor;

@@ -1,0 +1,399 @@
+//! `copycell up` supervises the cell; `copycell pause|resume|cancel|recover|stop` send
+//! operator commands on `cell/control` and print every process's reply.
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+use clap::{Args, Parser, Subcommand};
+use copycell_config::{Backend, CellConfig, Overrides};
+use copycell_messages::SupervisorMsg;
+use copycell_model::{ContentId, ControlCommand};
+use copycell_process::{default_config_path, exit, init_logging};
+use copycell_supervisor::once::{Finish, LastStage, OnceWatch};
+use copycell_supervisor::operator;
+use copycell_supervisor::process_spec::{binary_dir, cell_processes};
+use copycell_supervisor::restart_policy::RestartPolicy;
+use copycell_supervisor::scene_input::{self, SceneInputError};
+use copycell_supervisor::supervisor::{Event, LaunchSettings, Supervisor};
+use copycell_transport::channels::{EXECUTION, PLAN, SCENE, SUPERVISOR};
+use copycell_transport::waitset::CallbackProgression;
+use copycell_transport::{CellNode, IceoryxConfig, SignalHandling, TransportError, cleanup, iceoryx2_config};
+
+#[derive(Parser)]
+#[command(name = "copycell", about = "The copycell supervisor and operator tools")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Start the cell: spawn, supervise and (on Ctrl-C) stop its processes.
+    Up(UpArgs),
+    /// Pause the build after the current motion segment.
+    Pause(ControlArgs),
+    /// Resume a paused build.
+    Resume(ControlArgs),
+    /// Cancel the current build.
+    Cancel(ControlArgs),
+    /// Recover the robot from a protective stop (robot side).
+    Recover(ControlArgs),
+    /// Stop the arm now.
+    Stop(ControlArgs),
+}
+
+#[derive(Args)]
+struct UpArgs {
+    #[arg(long, default_value_os_t = default_config_path())]
+    config: PathBuf,
+    /// Robot backend, over cell.toml's `[robot] backend`.
+    #[arg(long, value_parser = ["mock", "ur", "ur-sim"])]
+    robot: Option<String>,
+    /// Robot controller host, over cell.toml's `[robot] host`.
+    #[arg(long)]
+    robot_host: Option<String>,
+    /// A scene to build: a scene.json, or a folder with target.csv, layout.csv and cameras.
+    #[arg(long)]
+    scene: Option<PathBuf>,
+    /// Exit when the scene is built: 0 built, 1 failed or not solved, 2 bad input or config.
+    #[arg(long, requires = "scene")]
+    once: bool,
+    /// With --once, give up after this many seconds.
+    #[arg(long, default_value_t = 900)]
+    once_timeout_s: u64,
+    /// Do not echo the processes' output to the terminal (it still goes to their logs).
+    #[arg(long)]
+    quiet: bool,
+}
+
+#[derive(Args)]
+struct ControlArgs {
+    #[arg(long, default_value_os_t = default_config_path())]
+    config: PathBuf,
+    /// How long to wait for the replies.
+    #[arg(long, default_value_t = 2000)]
+    timeout_ms: u64,
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let (command, args) = match cli.command {
+        Command::Up(args) => return up(args),
+        Command::Pause(a) => (ControlCommand::Pause, a),
+        Command::Resume(a) => (ControlCommand::Resume, a),
+        Command::Cancel(a) => (ControlCommand::Cancel, a),
+        Command::Recover(a) => (ControlCommand::Recover, a),
+        Command::Stop(a) => (ControlCommand::Stop, a),
+    };
+    control(command, &args)
+}
+
+fn say(line: &str) {
+    println!("[copycell] {line}");
+}
+
+fn load(path: &Path, overrides: &Overrides) -> Result<(CellConfig, IceoryxConfig), ExitCode> {
+    let config = std::fs::read_to_string(path)
+        .map_err(|e| copycell_model::FileError::io(path, &e))
+        .and_then(|text| CellConfig::from_str(&text, path, overrides));
+    let config = config.map_err(|e| {
+        eprintln!("error: {e}");
+        ExitCode::from(exit::BAD_INPUT)
+    })?;
+    let ice = iceoryx2_config(&config).map_err(|e| {
+        eprintln!("error: {e}");
+        ExitCode::from(exit::BAD_INPUT)
+    })?;
+    Ok((config, ice))
+}
+
+fn control(command: ControlCommand, args: &ControlArgs) -> ExitCode {
+    init_logging("copycell", "warn");
+    let Ok((_, ice)) = load(&args.config, &Overrides::from_env()) else {
+        return ExitCode::from(exit::BAD_INPUT);
+    };
+    let run = || -> Result<(String, u8), TransportError> {
+        let node = CellNode::new(&format!("copycell-{command}"), &ice, SignalHandling::Own)?;
+        let table = node.subscriber(&SUPERVISOR)?;
+        let mut client = node.control_client()?;
+        let (replies, _reached) = client.send(command, Duration::from_millis(args.timeout_ms))?;
+        // The supervisor publishes its table every second; wait for it just as long.
+        let deadline = Instant::now() + Duration::from_millis(1200);
+        let mut latest = None;
+        while latest.is_none() && Instant::now() < deadline {
+            latest = table.latest()?.and_then(|m| m.to_domain().ok());
+            if latest.is_none() {
+                std::thread::sleep(Duration::from_millis(20));
+            }
+        }
+        Ok(operator::report(command, &replies, latest.as_ref()))
+    };
+    match run() {
+        Ok((text, code)) => {
+            println!("{text}");
+            ExitCode::from(code)
+        }
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::from(exit::FAILED)
+        }
+    }
+}
+
+fn up(args: UpArgs) -> ExitCode {
+    let mut overrides = Overrides::from_env();
+    if let Some(robot) = &args.robot {
+        overrides.robot_backend = Some(robot.clone());
+    }
+    if let Some(host) = &args.robot_host {
+        overrides.robot_host = Some(host.clone());
+    }
+    let config_path = std::fs::canonicalize(&args.config).unwrap_or_else(|_| args.config.clone());
+    let (config, ice) = match load(&config_path, &overrides) {
+        Ok(v) => v,
+        Err(code) => return code,
+    };
+    init_logging("copycell", &config.log.level);
+    if let Err(e) =
+        copycell_config::durable::create_dirs(&[&config.inbox_dir(), &config.log_dir(), &config.state_dir()])
+    {
+        eprintln!("error: {}: {e}", config.instance_dir().display());
+        return ExitCode::from(exit::FAILED);
+    }
+    let bin_dir = binary_dir();
+    say(&format!(
+        "cell `{}` with robot backend `{}`; state in {}",
+        config.prefix,
+        config.robot.backend.name(),
+        config.instance_dir().display()
+    ));
+
+    // The scene goes into the inbox before anything starts, so bad input stops us here.
+    let prepared = match args
+        .scene
+        .as_deref()
+        .map(|s| scene_input::prepare(s, &config, &bin_dir))
+        .transpose()
+    {
+        Ok(p) => p,
+        Err(SceneInputError::Bad(e)) => {
+            eprintln!("error: {e}");
+            return ExitCode::from(exit::BAD_INPUT);
+        }
+        Err(SceneInputError::Failed(e)) => {
+            eprintln!("error: {e}");
+            return ExitCode::from(exit::FAILED);
+        }
+    };
+    if let Some(p) = &prepared {
+        say(&format!(
+            "scene `{}` ({}): {} layout primitives, {} detections, queued in the inbox",
+            p.scene.name,
+            p.scene.id(),
+            p.scene.layout.len(),
+            p.scene.target.len()
+        ));
+    }
+
+    let stop = Arc::new(AtomicBool::new(false));
+    let flag = stop.clone();
+    if let Err(e) = ctrlc::set_handler(move || flag.store(true, Ordering::SeqCst)) {
+        eprintln!("error: cannot handle Ctrl-C: {e}");
+        return ExitCode::from(exit::FAILED);
+    }
+
+    let mut env = vec![];
+    if let Some(b) = &overrides.robot_backend {
+        env.push((copycell_config::BACKEND_ENV.to_owned(), b.clone()));
+    }
+    if let Some(h) = &overrides.robot_host {
+        env.push((copycell_config::HOST_ENV.to_owned(), h.clone()));
+    }
+    let launch = LaunchSettings {
+        config_path: config_path.clone(),
+        prefix: config.prefix.to_string(),
+        log_dir: config.log_dir(),
+        log_max_bytes: config.log.max_bytes,
+        log_keep: config.log.keep,
+        echo: !args.quiet,
+        env,
+    };
+    let mut sup = Supervisor::new(
+        cell_processes(config.robot.backend),
+        &bin_dir,
+        RestartPolicy::from_config(&config.restart),
+        launch,
+    );
+    for (name, why) in sup.not_built() {
+        say(&format!("{name}: {why}"));
+    }
+    let last_stage = if sup.is_built("motion") {
+        LastStage::Build
+    } else if sup.is_built("planner") {
+        LastStage::Plan
+    } else {
+        LastStage::Scene
+    };
+    let once = (args.once && prepared.is_some()).then(|| {
+        let p = prepared.as_ref().map(|p| (p.scene.id(), p.file_name.clone()));
+        p.map(|(id, file)| {
+            (
+                OnceWatch::new(id, last_stage),
+                config.rejected_dir().join(format!("{file}.error")),
+                Instant::now() + Duration::from_secs(args.once_timeout_s),
+            )
+        })
+    });
+    let once = once.flatten();
+
+    let finish = supervise(&mut sup, &ice, &stop, once, config.robot.backend);
+    say("stopping the cell");
+    sup.stop_all(
+        Duration::from_millis(config.restart.stop_grace_ms),
+        Duration::from_millis(config.restart.term_grace_ms),
+    );
+    drop(sup);
+    match cleanup::remove_if_unused(&ice) {
+        Some(_) => say(&format!("stopped; no shared memory of `{}` is left", config.prefix)),
+        None => say(&format!(
+            "stopped; another process of `{}` is still running, its shared memory stays",
+            config.prefix
+        )),
+    }
+    match finish {
+        Ok(Some(f)) => {
+            say(&f.message);
+            ExitCode::from(f.code)
+        }
+        Ok(None) => ExitCode::from(exit::OK),
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::from(exit::FAILED)
+        }
+    }
+}
+
+/// The supervisor's loop, until Ctrl-C or (with `--once`) the end of the build.
+fn supervise(
+    sup: &mut Supervisor,
+    ice: &IceoryxConfig,
+    stop: &AtomicBool,
+    mut once: Option<(OnceWatch, PathBuf, Instant)>,
+    backend: Backend,
+) -> Result<Option<Finish>, TransportError> {
+    let node = CellNode::new("copycell", ice, SignalHandling::Own)?;
+    let mut table = node.publisher(&SUPERVISOR)?;
+    let scenes = node.subscriber(&SCENE)?;
+    let plans = node.subscriber(&PLAN)?;
+    let executions = node.subscriber(&EXECUTION)?;
+    let waitset = node.waitset()?;
+    let _g = [
+        waitset.attach_notification(scenes.listener())?,
+        waitset.attach_notification(plans.listener())?,
+        waitset.attach_notification(executions.listener())?,
+    ];
+    let _tick = waitset.attach_interval(Duration::from_millis(100))?;
+    let mut last_table = Instant::now() - Duration::from_secs(10);
+    let mut seen_scene: Option<ContentId> = None;
+    let _ = backend;
+    loop {
+        waitset.wait_and_process_once(|_| CallbackProgression::Continue)?;
+        if stop.load(Ordering::SeqCst) {
+            return Ok(None);
+        }
+        let now = Instant::now();
+        for event in sup.tick(now) {
+            match event {
+                Event::Started { name, pid } => say(&format!("{name} started (pid {pid})")),
+                Event::Exited { name, exit } => say(&format!("{name} exited: {exit}")),
+                Event::GaveUp {
+                    name,
+                    reason,
+                    exit_code,
+                } => {
+                    say(&format!("{name}: {reason}"));
+                    if let Some((w, _, _)) = &once {
+                        return Ok(Some(w.on_gave_up(name, &reason, exit_code)));
+                    }
+                }
+            }
+        }
+        if sup.take_changed() || now.duration_since(last_table) >= Duration::from_secs(1) {
+            let t = sup.table();
+            if let Err(e) = table.publish(|m: &mut SupervisorMsg| m.fill(&t)) {
+                tracing::error!("cannot publish the process table: {e}");
+            }
+            last_table = now;
+        }
+        table.maintain()?;
+
+        while let Some(m) = scenes.receive()? {
+            let id = m.scene_id();
+            if seen_scene != Some(id) {
+                seen_scene = Some(id);
+                if let Ok(s) = m.to_domain() {
+                    say(&format!(
+                        "scene `{}` ({id}) on cell/scene: {} layout primitives, {} detections",
+                        s.name,
+                        s.layout.len(),
+                        s.target.len()
+                    ));
+                    if let Some((w, _, _)) = &mut once
+                        && let Some(f) = w.on_scene(id, &s.name)
+                    {
+                        return Ok(Some(f));
+                    }
+                }
+            }
+        }
+        while let Some(m) = plans.receive()? {
+            let Ok(plan) = m.to_domain() else { continue };
+            say(&format!(
+                "plan {} for scene {}: {:?}, {} steps, {} rollouts, {:.1} ms",
+                m.plan_id(),
+                plan.scene_id.map(|s| s.to_string()).unwrap_or_default(),
+                plan.status,
+                plan.steps.len(),
+                plan.rollouts,
+                plan.elapsed_ms
+            ));
+            if let Some((w, _, _)) = &mut once
+                && let Some(f) = w.on_plan(m.plan_id(), &plan)
+            {
+                return Ok(Some(f));
+            }
+        }
+        while let Some(m) = executions.receive()? {
+            let Ok(e) = m.to_domain() else { continue };
+            if e.outcome != copycell_model::Outcome::Started {
+                say(&format!(
+                    "step {}/{} {}: {:?} {}",
+                    e.step_index + 1,
+                    e.step_count,
+                    e.phase.name(),
+                    e.outcome,
+                    e.detail
+                ));
+            }
+            if let Some((w, _, _)) = &mut once
+                && let Some(f) = w.on_execution(&e)
+            {
+                return Ok(Some(f));
+            }
+        }
+        if let Some((w, rejected, deadline)) = &once {
+            if let Ok(error) = std::fs::read_to_string(rejected) {
+                return Ok(Some(w.on_rejected(&error)));
+            }
+            if now >= *deadline {
+                return Ok(Some(Finish {
+                    code: exit::FAILED,
+                    message: "gave up waiting: --once-timeout-s passed before the build ended".into(),
+                }));
+            }
+        }
+    }
+}
