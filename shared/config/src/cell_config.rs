@@ -401,7 +401,7 @@ impl CellConfig {
         }
         let prefix_override = overrides.prefix.as_deref();
         let base = path.parent().map(Path::to_path_buf).unwrap_or_default();
-        let resolve = |p: &Path| if p.is_absolute() { p.to_path_buf() } else { base.join(p) };
+        let resolve = |p: &Path| normalize(&if p.is_absolute() { p.to_path_buf() } else { base.join(p) });
         let prefix = match prefix_override {
             Some(p) => Prefix::new(p).map_err(|r| env_error(PREFIX_ENV, r))?,
             None => Prefix::new(&raw.cell.prefix).map_err(|r| InputError::field("cell.prefix", r).in_file(path))?,
@@ -563,6 +563,23 @@ impl JointLimits {
     }
 }
 
+/// Removes `.` and `dir/..` from a path without touching the file system, so that
+/// messages show `…/var/x_` rather than `…/config/../var/x_`.
+fn normalize(path: &Path) -> PathBuf {
+    use std::path::Component;
+    let mut out = PathBuf::new();
+    for c in path.components() {
+        match c {
+            Component::CurDir => {}
+            Component::ParentDir if matches!(out.components().next_back(), Some(Component::Normal(_))) => {
+                out.pop();
+            }
+            other => out.push(other),
+        }
+    }
+    out
+}
+
 fn finite(key: &str, v: f64) -> Result<f64, InputError> {
     copycell_model::input_error::finite(key, v)
 }
@@ -616,6 +633,7 @@ layout_camera = "layout.json"
         assert_eq!(c.planner.max_rollouts, 20_000);
         assert!(c.perception.library.is_absolute() || c.perception.library.starts_with(folder()));
         assert!(c.instance_dir().ends_with("var/cc_unit_"));
+        assert!(!c.instance_dir().to_string_lossy().contains(".."), "{}", c.instance_dir().display());
     }
 
     #[test]
