@@ -8,7 +8,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use clap::{Args, Parser, Subcommand};
-use copycell_config::{Backend, CellConfig, Overrides};
+use copycell_config::{CellConfig, Overrides};
 use copycell_messages::SupervisorMsg;
 use copycell_model::{ContentId, ControlCommand};
 use copycell_process::{default_config_path, exit, init_logging};
@@ -120,8 +120,9 @@ fn control(command: ControlCommand, args: &ControlArgs) -> ExitCode {
         let table = node.subscriber(&SUPERVISOR)?;
         let mut client = node.control_client()?;
         let (replies, _reached) = client.send(command, Duration::from_millis(args.timeout_ms))?;
-        // The supervisor publishes its table every second; wait for it just as long.
-        let deadline = Instant::now() + Duration::from_millis(1200);
+        // A running supervisor hands its table (channel history) to a new reader within
+        // its 100 ms tick.
+        let deadline = Instant::now() + Duration::from_millis(400);
         let mut latest = None;
         while latest.is_none() && Instant::now() < deadline {
             latest = table.latest()?.and_then(|m| m.to_domain().ok());
@@ -249,7 +250,7 @@ fn up(args: UpArgs) -> ExitCode {
     });
     let once = once.flatten();
 
-    let finish = supervise(&mut sup, &ice, &stop, once, config.robot.backend);
+    let finish = supervise(&mut sup, &ice, &stop, once);
     say("stopping the cell");
     sup.stop_all(
         Duration::from_millis(config.restart.stop_grace_ms),
@@ -282,7 +283,6 @@ fn supervise(
     ice: &IceoryxConfig,
     stop: &AtomicBool,
     mut once: Option<(OnceWatch, PathBuf, Instant)>,
-    backend: Backend,
 ) -> Result<Option<Finish>, TransportError> {
     let node = CellNode::new("copycell", ice, SignalHandling::Own)?;
     let mut table = node.publisher(&SUPERVISOR)?;
@@ -298,7 +298,6 @@ fn supervise(
     let _tick = waitset.attach_interval(Duration::from_millis(100))?;
     let mut last_table = Instant::now() - Duration::from_secs(10);
     let mut seen_scene: Option<ContentId> = None;
-    let _ = backend;
     loop {
         waitset.wait_and_process_once(|_| CallbackProgression::Continue)?;
         if stop.load(Ordering::SeqCst) {

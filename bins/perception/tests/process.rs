@@ -1,0 +1,157 @@
+//! The `perception` process over real shared memory: it publishes inbox scenes, rejects
+//! bad files with an `.error` beside them and stays up, and republishes its last scene
+//! after a restart.
+
+use std::process::Stdio;
+use std::time::Duration;
+
+use cell_harness::{TestCell, Tweaks, is_alive, wait_for};
+use copycell_model::Scene;
+use copycell_transport::channels::SCENE;
+
+const TIMEOUT: Duration = Duration::from_secs(20);
+
+fn start(cell: &mut TestCell) -> u32 {
+    let mut cmd = cell.command("perception");
+    cmd.arg("run").arg("--config").arg(&cell.config_path).stderr(Stdio::null());
+    cell.spawn(cmd)
+}
+
+fn demo_scene() -> String {
+    let out = std::process::Command::new(cell_harness::binary("perception"))
+        .current_dir(cell_harness::repo())
+        .args(["convert", "--library", "config/objects.toml", "--target", "config/demo/target.csv"])
+        .args(["--target-camera", "config/demo/target-camera.json", "--layout", "config/demo/layout.csv"])
+        .args(["--layout-camera", "config/demo/layout-camera.json"])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    String::from_utf8(out.stdout).unwrap()
+}
+
+#[test]
+fn publishes_good_scenes_and_rejects_bad_files_without_stopping() {
+    let mut cell = TestCell::with(Tweaks { perception: vec!["max_input_bytes = 1048576".into()], ..Tweaks::default() });
+    let pid = start(&mut cell);
+    let node = cell.node("test");
+    let scenes = node.subscriber(&SCENE).unwrap();
+
+    let demo = demo_scene();
+    cell.drop_into_inbox("demo.json", demo.as_bytes());
+    let id = wait_for(TIMEOUT, "the demo scene", || scenes.receive().unwrap().map(|m| m.scene_id()));
+    assert_eq!(id, Scene::from_json_str(&demo).unwrap().id());
+
+    let bad_folder = cell.dir.join("folder-scene");
+    std::fs::create_dir_all(&bad_folder).unwrap();
+    std::fs::write(bad_folder.join("target.csv"), "1,1,1,0.99,1 0 0 0 1 0 0 0 1,0 0 500\n").unwrap();
+    std::fs::write(bad_folder.join("layout.csv"), "1,2,1,0.99,1 0 0 0 1 0 0 0 1,0 0 700,-1\n").unwrap();
+    std::fs::rename(&bad_folder, cell.config.inbox_dir().join("folder-scene")).unwrap();
+    let huge = cell.config.inbox_dir().join(".huge.json.tmp");
+    std::fs::File::create(&huge).unwrap().set_len(100 * 1024 * 1024).unwrap();
+    std::fs::rename(&huge, cell.config.inbox_dir().join("huge.json")).unwrap();
+    let mut unknown = Scene::from_json_str(&demo).unwrap();
+    unknown.target[0].type_name = "cube-41".into();
+    let unknown = unknown.to_json_string();
+    let bad: [(&str, &[u8], &str); 6] = [
+        ("empty.json", b"", "empty"),
+        ("truncated.json", &demo.as_bytes()[..demo.len() / 2], "truncated"),
+        ("unknown.json", unknown.as_bytes(), "unknown type `cube-41`"),
+        ("lone.csv", b"1,1,1,0.99,1 0 0 0 1 0 0 0 1,0 0 500,-1\n", "not a scene"),
+        ("malformed.csv", b"1,1,1,0.99\n", "truncated"),
+        ("binary.json", &[0xff, 0xfe, 0x00, 0x01], "not UTF-8"),
+    ];
+    for (name, contents, _) in &bad {
+        cell.drop_into_inbox(name, contents);
+    }
+    let rejected = cell.config.rejected_dir();
+    let reason = |name: &str| std::fs::read_to_string(rejected.join(format!("{name}.error"))).ok();
+    for (name, _, why) in bad.iter().copied().chain([("folder-scene", &b""[..], "target.csv: line 1"), ("huge.json", &b""[..], "104857600 bytes, more than the 1048576")]) {
+        let text = wait_for(TIMEOUT, &format!("{name} rejected"), || reason(name));
+        assert!(text.contains(why), "{name}: {text}");
+        assert!(rejected.join(name).exists(), "{name} moved to rejected/");
+    }
+    assert!(is_alive(pid), "bad files never stop perception");
+    assert!(scenes.receive().unwrap().is_none(), "no scene came of them");
+
+    // Still working: a new good scene gets through.
+    let other = demo.replace("\"name\": \"demo\"", "\"name\": \"again\"");
+    cell.drop_into_inbox("again.json", other.as_bytes());
+    let again = wait_for(TIMEOUT, "the second scene", || scenes.receive().unwrap().map(|m| m.scene_id()));
+    assert_ne!(again, id);
+}
+
+#[test]
+fn a_restarted_perception_republishes_the_same_scene_id() {
+    let mut cell = TestCell::new();
+    let first = start(&mut cell);
+    let node = cell.node("test");
+    let scenes = node.subscriber(&SCENE).unwrap();
+    cell.drop_into_inbox("demo.json", demo_scene().as_bytes());
+    let (id, epoch) = wait_for(TIMEOUT, "the demo scene", || scenes.receive().unwrap().map(|m| (m.scene_id(), m.header.sender_epoch_ns)));
+
+    unsafe { libc::kill(first as libc::pid_t, libc::SIGKILL) };
+    let mut child = cell.take(first);
+    child.wait().unwrap();
+    start(&mut cell);
+    let (again, again_epoch, restarted) = wait_for(TIMEOUT, "the scene again", || {
+        scenes.receive().unwrap().map(|m| (m.scene_id(), m.header.sender_epoch_ns, m.sender_restarted))
+    });
+    assert_eq!(again, id, "same content, same id: nothing to replan");
+    assert_ne!(again_epoch, epoch);
+    assert!(restarted, "the reader sees that its peer restarted");
+}
+
+#[test]
+fn convert_exits_2_on_bad_input_and_names_the_file() {
+    let repo = cell_harness::repo();
+    let dir = std::env::temp_dir().join(format!("copycell-convert-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let layout = repo.join("config/demo/layout.csv");
+    let cases = [
+        ("negative.csv", "1,1,1,-0.5,1 0 0 0 1 0 0 0 1,0 0 500,-1\n", "line 1, field `score`"),
+        ("unknown.csv", "1,1,42,0.99,1 0 0 0 1 0 0 0 1,0 0 500,-1\n", "obj_id 42 is not in the library"),
+        ("fields.csv", "1,1,1,0.99,1 0 0 0 1 0 0 0 1,0 0 500,-1,7\n", "8 fields, expected 7"),
+        ("reflect.csv", "1,1,1,0.99,1 0 0 0 1 0 0 0 -1,0 0 500,-1\n", "reflection"),
+    ];
+    for (name, text, why) in cases {
+        let path = dir.join(name);
+        std::fs::write(&path, text).unwrap();
+        let out = std::process::Command::new(cell_harness::binary("perception"))
+            .arg("convert")
+            .arg("--library")
+            .arg(repo.join("config/objects.toml"))
+            .arg("--target")
+            .arg(&path)
+            .arg("--target-camera")
+            .arg(repo.join("config/demo/target-camera.json"))
+            .arg("--layout")
+            .arg(&layout)
+            .arg("--layout-camera")
+            .arg(repo.join("config/demo/layout-camera.json"))
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{name}: {err}");
+        assert!(err.contains(name) && err.contains(why), "{name}: {err}");
+    }
+    // Duplicate layout ids in a JSON layout.
+    let dup = dir.join("layout.json");
+    std::fs::write(&dup, r#"[{"id": "a", "type": "cube-40", "pose": {"position": [0.4, -0.3, 0.02], "quat_xyzw": [0, 0, 0, 1]}},
+                           {"id": "a", "type": "cube-40", "pose": {"position": [0.5, -0.3, 0.02], "quat_xyzw": [0, 0, 0, 1]}}]"#).unwrap();
+    let out = std::process::Command::new(cell_harness::binary("perception"))
+        .arg("convert")
+        .arg("--library")
+        .arg(repo.join("config/objects.toml"))
+        .arg("--target")
+        .arg(repo.join("config/demo/target.csv"))
+        .arg("--target-camera")
+        .arg(repo.join("config/demo/target-camera.json"))
+        .arg("--layout")
+        .arg(&dup)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("layout.json") && err.contains("`a` is used twice"), "{err}");
+    std::fs::remove_dir_all(dir).unwrap();
+}

@@ -1,0 +1,191 @@
+//! The harness of the process tests: an isolated cell instance per test.
+//!
+//! [`TestCell`] writes a `cell.toml` into a fresh temporary folder, pointing at the
+//! repository's `config/` files, under a prefix no other test uses (`cct…_`), with fast
+//! polling and restarts. Its processes are real binaries from the same `target/` folder as
+//! the test; on drop every process it started is killed and every shared-memory file of
+//! its prefix is removed.
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use copycell_config::CellConfig;
+use copycell_transport::testing::unique_prefix;
+use copycell_transport::{CellNode, IceoryxConfig, SignalHandling, cleanup, iceoryx2_config};
+
+/// The repository root.
+pub fn repo() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("..").canonicalize().expect("the repository exists")
+}
+
+/// A binary of the workspace, from the `target/<profile>/` folder this test runs from.
+/// `cargo test --workspace` builds it because its own package has integration tests.
+pub fn binary(name: &str) -> PathBuf {
+    let exe = std::env::current_exe().expect("the test knows its path");
+    let dir = exe.parent().and_then(|d| if d.ends_with("deps") { d.parent() } else { Some(d) }).expect("a target folder");
+    let path = dir.join(name);
+    assert!(path.is_file(), "{} is not built: run the tests with `cargo test --workspace` (it builds every binary)", path.display());
+    path
+}
+
+/// Extra `cell.toml` lines a test wants (appended under their section headers).
+#[derive(Default, Clone)]
+pub struct Tweaks {
+    pub perception: Vec<String>,
+    pub restart: Vec<String>,
+}
+
+pub struct TestCell {
+    pub dir: PathBuf,
+    pub prefix: String,
+    pub config_path: PathBuf,
+    pub config: CellConfig,
+    pub ice: IceoryxConfig,
+    children: Vec<Child>,
+}
+
+impl TestCell {
+    pub fn new() -> TestCell {
+        TestCell::with(Tweaks::default())
+    }
+
+    pub fn with(tweaks: Tweaks) -> TestCell {
+        let prefix = unique_prefix();
+        let dir = std::env::temp_dir().join(format!("copycell-test-{}", prefix.trim_end_matches('_')));
+        std::fs::create_dir_all(&dir).expect("a temporary folder");
+        let config_dir = repo().join("config");
+        let text = format!(
+            r#"[cell]
+prefix = "{prefix}"
+iceoryx2_config = "{ice}"
+var_dir = "{var}"
+
+[perception]
+library = "{config}/objects.toml"
+target_camera = "{config}/demo/target-camera.json"
+layout_camera = "{config}/demo/layout-camera.json"
+inbox_poll_ms = 20
+inbox_settle_ms = 40
+{perception}
+
+[restart]
+initial_backoff_ms = 20
+max_backoff_ms = 200
+stop_grace_ms = 3000
+term_grace_ms = 1000
+{restart}
+
+[log]
+level = "info"
+"#,
+            ice = config_dir.join("iceoryx2.toml").display(),
+            var = dir.join("var").display(),
+            config = config_dir.display(),
+            perception = tweaks.perception.join("\n"),
+            restart = tweaks.restart.join("\n"),
+        );
+        let config_path = dir.join("cell.toml");
+        std::fs::write(&config_path, text).expect("cell.toml written");
+        let config = CellConfig::from_str(&std::fs::read_to_string(&config_path).expect("readable"), &config_path, &Default::default())
+            .expect("the test configuration is valid");
+        let ice = iceoryx2_config(&config).expect("iceoryx2 configuration");
+        TestCell { dir, prefix, config_path, config, ice, children: Vec::new() }
+    }
+
+    /// A node of the test itself, to read and write the cell's channels.
+    pub fn node(&self, name: &str) -> CellNode {
+        CellNode::new(name, &self.ice, SignalHandling::Own).expect("test node")
+    }
+
+    /// A command for a workspace binary, with this cell's prefix in its environment.
+    pub fn command(&self, binary_name: &str) -> Command {
+        let mut cmd = Command::new(binary(binary_name));
+        cmd.env(copycell_config::PREFIX_ENV, &self.prefix).env_remove("RUST_LOG").current_dir(&self.dir);
+        cmd
+    }
+
+    /// Starts a process that the cell owns; it is killed when the test ends.
+    pub fn spawn(&mut self, mut cmd: Command) -> u32 {
+        let child = cmd.stdin(Stdio::null()).spawn().expect("the process starts");
+        let pid = child.id();
+        self.children.push(child);
+        pid
+    }
+
+    /// Takes back a started process (to wait for it or signal it).
+    pub fn take(&mut self, pid: u32) -> Child {
+        let i = self.children.iter().position(|c| c.id() == pid).expect("a started process");
+        self.children.remove(i)
+    }
+
+    /// Drops `name` into the inbox atomically (written beside it, then renamed).
+    pub fn drop_into_inbox(&self, name: &str, contents: &[u8]) -> PathBuf {
+        let inbox = self.config.inbox_dir();
+        std::fs::create_dir_all(&inbox).expect("inbox");
+        let tmp = inbox.join(format!(".{name}.tmp"));
+        std::fs::write(&tmp, contents).expect("written");
+        let dest = inbox.join(name);
+        std::fs::rename(&tmp, &dest).expect("renamed");
+        dest
+    }
+
+    /// The shared-memory files of this cell's prefix that exist now.
+    pub fn shm_files(&self) -> Vec<PathBuf> {
+        cleanup::files(&self.ice)
+    }
+}
+
+impl Default for TestCell {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl Drop for TestCell {
+    fn drop(&mut self) {
+        for child in &mut self.children {
+            // SIGINT first, so a supervisor stops its own children in order.
+            unsafe { libc::kill(child.id() as libc::pid_t, libc::SIGINT) };
+        }
+        let deadline = Instant::now() + Duration::from_secs(5);
+        for child in &mut self.children {
+            while Instant::now() < deadline && matches!(child.try_wait(), Ok(None)) {
+                std::thread::sleep(Duration::from_millis(10));
+            }
+            let _ = child.kill();
+            let _ = child.wait();
+        }
+        std::thread::sleep(Duration::from_millis(50));
+        cleanup::remove_all(&self.ice);
+        let _ = std::fs::remove_dir_all(&self.dir);
+    }
+}
+
+/// Polls `f` every 10 ms until it returns `Some`, or panics after `timeout` with `what`.
+pub fn wait_for<T>(timeout: Duration, what: &str, mut f: impl FnMut() -> Option<T>) -> T {
+    let deadline = Instant::now() + timeout;
+    loop {
+        if let Some(v) = f() {
+            return v;
+        }
+        assert!(Instant::now() < deadline, "timed out after {} s waiting for {what}", timeout.as_secs_f64());
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}
+
+/// Whether a process with `pid` exists (and is not a zombie we own).
+pub fn is_alive(pid: u32) -> bool {
+    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).unwrap_or_default();
+    // Field 3 is the state; Z (zombie) and X (dead) do not count.
+    stat.rsplit_once(") ").map(|(_, rest)| !rest.starts_with('Z') && !rest.starts_with('X')).unwrap_or(false)
+}
+
+/// CPU time (user + system) a process has used, in clock ticks, from /proc.
+pub fn cpu_ticks(pid: u32) -> Option<u64> {
+    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
+    let rest = stat.rsplit_once(") ")?.1;
+    let fields: Vec<&str> = rest.split_whitespace().collect();
+    // After the name: state is field 3, utime 14 and stime 15 (1-based in proc(5)).
+    Some(fields.get(11)?.parse::<u64>().ok()? + fields.get(12)?.parse::<u64>().ok()?)
+}
