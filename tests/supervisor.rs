@@ -1,5 +1,6 @@
 //! The supervisor with real processes: restart after kill -9, ordered stop on Ctrl-C,
 //! `--once` exit codes, and operator commands.
+#![allow(clippy::unwrap_used)] // a test that cannot unwrap has failed
 
 use std::process::Stdio;
 use std::time::Duration;
@@ -24,7 +25,12 @@ fn scene_json(name: &str) -> String {
 
 fn up(cell: &mut TestCell, extra: &[&str]) -> u32 {
     let mut cmd = cell.command("copycell");
-    cmd.arg("up").arg("--config").arg(&cell.config_path).arg("--quiet").args(extra).stdout(Stdio::null());
+    cmd.arg("up")
+        .arg("--config")
+        .arg(&cell.config_path)
+        .arg("--quiet")
+        .args(extra)
+        .stdout(Stdio::null());
     cell.spawn(cmd)
 }
 
@@ -46,7 +52,12 @@ fn a_killed_child_is_restarted_and_its_channel_works_again() {
         last.as_ref().filter(|p| p.alive).and_then(|p| p.pid)
     });
     cell.drop_into_inbox("first.json", scene_json("first").as_bytes());
-    let (first_id, first_epoch) = wait_for(TIMEOUT, "the first scene", || scenes.receive().unwrap().map(|m| (m.scene_id(), m.header.sender_epoch_ns)));
+    let (first_id, first_epoch) = wait_for(TIMEOUT, "the first scene", || {
+        scenes
+            .receive()
+            .unwrap()
+            .map(|m| (m.scene_id(), m.header.sender_epoch_ns))
+    });
 
     unsafe { libc::kill(first_pid as libc::pid_t, libc::SIGKILL) };
     let restarted = wait_for(TIMEOUT, "perception restarted", || {
@@ -58,12 +69,19 @@ fn a_killed_child_is_restarted_and_its_channel_works_again() {
     assert_eq!(restarted.last_exit.and_then(|e| e.signal), Some(libc::SIGKILL));
 
     // The restarted perception republishes the same scene id, from a new sender epoch …
-    let (again_id, again_epoch) = wait_for(TIMEOUT, "the scene republished", || scenes.receive().unwrap().map(|m| (m.scene_id(), m.header.sender_epoch_ns)));
+    let (again_id, again_epoch) = wait_for(TIMEOUT, "the scene republished", || {
+        scenes
+            .receive()
+            .unwrap()
+            .map(|m| (m.scene_id(), m.header.sender_epoch_ns))
+    });
     assert_eq!(again_id, first_id);
     assert_ne!(again_epoch, first_epoch);
     // … and takes new scenes.
     cell.drop_into_inbox("second.json", scene_json("second").as_bytes());
-    let second: ContentId = wait_for(TIMEOUT, "the second scene", || scenes.receive().unwrap().map(|m| m.scene_id()));
+    let second: ContentId = wait_for(TIMEOUT, "the second scene", || {
+        scenes.receive().unwrap().map(|m| m.scene_id())
+    });
     assert_ne!(second, first_id);
 }
 
@@ -74,7 +92,9 @@ fn ctrl_c_stops_every_process_and_leaves_no_shared_memory() {
     let pid = {
         let node = cell.node("test");
         let table = node.subscriber(&SUPERVISOR).unwrap();
-        wait_for(TIMEOUT, "perception running", || process(&table, "perception").filter(|p| p.alive).and_then(|p| p.pid))
+        wait_for(TIMEOUT, "perception running", || {
+            process(&table, "perception").filter(|p| p.alive).and_then(|p| p.pid)
+        })
     };
     assert!(!cell.shm_files().is_empty(), "a running cell has shared memory");
     let mut supervisor = cell.take(sup);
@@ -127,7 +147,12 @@ fn once_exits_with_the_documented_codes() {
     // A scene perception itself rejects (too many primitives for a message): exit 2.
     let mut big = Scene::from_json_str(&scene_json("big")).unwrap();
     let template = big.layout[0].clone();
-    big.layout = (0..70).map(|i| LayoutPrimitive { id: format!("L{i}"), ..template.clone() }).collect();
+    big.layout = (0..70)
+        .map(|i| LayoutPrimitive {
+            id: format!("L{i}"),
+            ..template.clone()
+        })
+        .collect();
     let big_path = cell.dir.join("big.json");
     std::fs::write(&big_path, big.to_json_string()).unwrap();
     let (code, text) = once(&cell, &big_path);
@@ -136,11 +161,29 @@ fn once_exits_with_the_documented_codes() {
 
     // A bad configuration: exit 2, naming the key.
     let broken = cell.dir.join("broken.toml");
-    std::fs::write(&broken, std::fs::read_to_string(&cell.config_path).unwrap().replace("inbox_poll_ms = 20", "inbox_poll_ms = \"often\"")).unwrap();
-    let out = cell.command("copycell").arg("up").arg("--config").arg(&broken).arg("--once").arg("--scene").arg(&demo).output().unwrap();
+    std::fs::write(
+        &broken,
+        std::fs::read_to_string(&cell.config_path)
+            .unwrap()
+            .replace("inbox_poll_ms = 20", "inbox_poll_ms = \"often\""),
+    )
+    .unwrap();
+    let out = cell
+        .command("copycell")
+        .arg("up")
+        .arg("--config")
+        .arg(&broken)
+        .arg("--once")
+        .arg("--scene")
+        .arg(&demo)
+        .output()
+        .unwrap();
     assert_eq!(out.status.code(), Some(2));
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(err.contains("broken.toml") && err.contains("perception.inbox_poll_ms"), "{err}");
+    assert!(
+        err.contains("broken.toml") && err.contains("perception.inbox_poll_ms"),
+        "{err}"
+    );
 }
 
 #[test]
@@ -150,11 +193,22 @@ fn operator_commands_get_plain_answers() {
     {
         let node = cell.node("test");
         let table = node.subscriber(&SUPERVISOR).unwrap();
-        wait_for(TIMEOUT, "perception running", || process(&table, "perception").filter(|p| p.alive));
+        wait_for(TIMEOUT, "perception running", || {
+            process(&table, "perception").filter(|p| p.alive)
+        });
     }
-    let out = cell.command("copycell").arg("pause").arg("--config").arg(&cell.config_path).output().unwrap();
+    let out = cell
+        .command("copycell")
+        .arg("pause")
+        .arg("--config")
+        .arg(&cell.config_path)
+        .output()
+        .unwrap();
     let text = String::from_utf8_lossy(&out.stdout);
-    assert!(text.contains("perception: not handled: perception ingests scenes and has no build to pause"), "{text}");
+    assert!(
+        text.contains("perception: not handled: perception ingests scenes and has no build to pause"),
+        "{text}"
+    );
     assert!(text.contains("planner: not running (not built yet"), "{text}");
     assert_eq!(out.status.code(), Some(1), "nobody paused anything: {text}");
 }

@@ -59,8 +59,6 @@ struct Managed {
     started_unix_ms: u64,
     last_exit: Option<ExitInfo>,
     last_error: String,
-    /// The exit code of the run that made the supervisor give up, if it exited.
-    given_up_code: Option<i32>,
     sink: Option<LogSink>,
 }
 
@@ -80,6 +78,19 @@ pub enum Event {
         reason: String,
         exit_code: Option<i32>,
     },
+}
+
+impl Managed {
+    /// Stops restarting this process, for `reason`.
+    fn give_up(&mut self, reason: String, exit_code: Option<i32>) -> Event {
+        self.state = State::GivenUp;
+        self.last_error = reason.clone();
+        Event::GaveUp {
+            name: self.spec.name,
+            reason,
+            exit_code,
+        }
+    }
 }
 
 pub struct Supervisor {
@@ -123,7 +134,6 @@ impl Supervisor {
                     started_unix_ms: 0,
                     last_exit: None,
                     last_error,
-                    given_up_code: None,
                     sink: None,
                 }
             })
@@ -168,15 +178,8 @@ impl Supervisor {
                         p.pid = None;
                         self.changed = true;
                         if exit.code == Some(BAD_INPUT_EXIT) {
-                            p.last_error =
-                                "exited with code 2 (bad configuration or input, see its log): not restarted".into();
-                            p.given_up_code = exit.code;
-                            p.state = State::GivenUp;
-                            events.push(Event::GaveUp {
-                                name: p.spec.name,
-                                reason: p.last_error.clone(),
-                                exit_code: exit.code,
-                            });
+                            let reason = "exited with code 2 (bad configuration or input, see its log): not restarted";
+                            events.push(p.give_up(reason.into(), exit.code));
                             continue;
                         }
                         match p.tracker.on_crash(&self.policy, now, ran_for) {
@@ -189,14 +192,7 @@ impl Supervisor {
                                 p.state = State::Waiting { at: now + wait };
                             }
                             Decision::GiveUp(reason) => {
-                                p.last_error = format!("{exit}: given up, {reason}");
-                                p.given_up_code = exit.code;
-                                p.state = State::GivenUp;
-                                events.push(Event::GaveUp {
-                                    name: p.spec.name,
-                                    reason: p.last_error.clone(),
-                                    exit_code: exit.code,
-                                });
+                                events.push(p.give_up(format!("{exit}: given up, {reason}"), exit.code))
                             }
                         }
                     }
@@ -222,13 +218,7 @@ impl Supervisor {
                         match p.tracker.on_crash(&self.policy, now, Duration::ZERO) {
                             Decision::RestartAfter(wait) => p.state = State::Waiting { at: now + wait },
                             Decision::GiveUp(reason) => {
-                                p.last_error = format!("cannot start: {e}; given up, {reason}");
-                                p.state = State::GivenUp;
-                                events.push(Event::GaveUp {
-                                    name: p.spec.name,
-                                    reason: p.last_error.clone(),
-                                    exit_code: None,
-                                });
+                                events.push(p.give_up(format!("cannot start: {e}; given up, {reason}"), None))
                             }
                         }
                     }

@@ -48,6 +48,33 @@ pub struct WorldEstimate {
     pub id: Option<String>,
 }
 
+/// One estimate as read, before the score filter and the type lookup.
+struct Raw<'a> {
+    /// Where it is in its file.
+    at: At,
+    label: Label<'a>,
+    score: f64,
+    /// The pose in the world frame: of the estimator's model frame if `model_frame`, else of
+    /// the box centre already.
+    pose: Isometry3<f64>,
+    model_frame: bool,
+    id: Option<String>,
+}
+
+enum At {
+    /// A line of a CSV (the type is in its `obj_id` column).
+    Line(usize),
+    /// An entry of a JSON document, e.g. `objects[3]`, whose type is in field `field`.
+    Entry { entry: String, field: &'static str },
+}
+
+enum Label<'a> {
+    /// A BOP `obj_id`.
+    BopId(u32),
+    /// A type name or a BOP label (`obj_000007`).
+    Name(&'a str),
+}
+
 /// Puts one estimate file's estimates into the world frame, keeps those at or above the
 /// threshold, maps them to library types, and merges duplicates.
 pub fn world_estimates(
@@ -57,7 +84,7 @@ pub fn world_estimates(
     threshold: f64,
     role: Role,
 ) -> Result<Vec<WorldEstimate>, InputError> {
-    let needs_camera = || {
+    let camera = || {
         camera.ok_or_else(|| {
             InputError::whole(format!(
                 "{} estimates are in a camera frame: the {} file needs its camera (--{}-camera)",
@@ -67,116 +94,126 @@ pub fn world_estimates(
             ))
         })
     };
-    let to_box = |pose_model: Isometry3<f64>, type_name: &str| {
-        let center = library.get(type_name).map(|t| t.model_center).unwrap_or_default();
-        Pose(pose_model * Translation3::from(center))
-    };
-    let mut kept = Vec::new();
-    match file {
+    let raw: Vec<Raw> = match file {
         EstimateFile::Bop(rows) => {
-            let camera = needs_camera()?;
-            for row in rows {
-                let rotation = rotation_from_matrix(&row.r).map_err(|r| InputError::line(row.line, Some("R"), r))?;
-                if row.score < threshold {
-                    continue;
-                }
-                let t = library.by_bop_id(row.obj_id).ok_or_else(|| {
-                    InputError::line(
-                        row.line,
-                        Some("obj_id"),
-                        format!("obj_id {} is not in the library ({})", row.obj_id, known_ids(library)),
-                    )
-                })?;
-                let in_camera = Isometry3::from_parts(Translation3::from(row.t_mm / 1000.0), rotation);
-                kept.push(WorldEstimate {
-                    origin: format!("line {}", row.line),
-                    type_name: t.name.clone(),
-                    score: row.score,
-                    pose: to_box(camera.to_world(&in_camera), &t.name),
-                    id: None,
-                });
-            }
+            let camera = camera()?;
+            rows.iter()
+                .map(|row| {
+                    // Checked whatever the score: a broken rotation means a broken producer.
+                    let rotation =
+                        rotation_from_matrix(&row.r).map_err(|r| InputError::line(row.line, Some("R"), r))?;
+                    let in_camera = Isometry3::from_parts(Translation3::from(row.t_mm / 1000.0), rotation);
+                    Ok(Raw {
+                        at: At::Line(row.line),
+                        label: Label::BopId(row.obj_id),
+                        score: row.score,
+                        pose: camera.to_world(&in_camera),
+                        model_frame: true,
+                        id: None,
+                    })
+                })
+                .collect::<Result<_, InputError>>()?
         }
         EstimateFile::CosyPose(objects) => {
-            let camera = needs_camera()?;
-            for o in objects {
-                if o.score < threshold {
-                    continue;
-                }
-                let t = library.by_label(&o.label).ok_or_else(|| {
-                    InputError::field(
-                        format!("objects[{}].label", o.index),
-                        format!("`{}` is not in the library ({})", o.label, known_ids(library)),
-                    )
-                })?;
-                kept.push(WorldEstimate {
-                    origin: format!("objects[{}]", o.index),
-                    type_name: t.name.clone(),
+            let camera = camera()?;
+            objects
+                .iter()
+                .map(|o| Raw {
+                    at: At::Entry {
+                        entry: format!("objects[{}]", o.index),
+                        field: "label",
+                    },
+                    label: Label::Name(&o.label),
                     score: o.score,
-                    pose: to_box(camera.to_world(&o.t_camera_object), &t.name),
+                    pose: camera.to_world(&o.t_camera_object),
+                    model_frame: true,
                     id: None,
-                });
-            }
+                })
+                .collect()
         }
-        EstimateFile::LayoutEntries(entries) => {
-            for e in entries {
-                if e.score < threshold {
-                    continue;
-                }
-                let t = library.by_label(&e.type_label).ok_or_else(|| {
-                    InputError::field(
-                        format!("[{}].type", e.index),
-                        format!("`{}` is not in the library ({})", e.type_label, known_ids(library)),
-                    )
-                })?;
-                kept.push(WorldEstimate {
-                    origin: format!("[{}]", e.index),
-                    type_name: t.name.clone(),
-                    score: e.score,
-                    pose: e.pose,
-                    id: e.id.clone(),
-                });
-            }
-        }
+        EstimateFile::LayoutEntries(entries) => entries
+            .iter()
+            .map(|e| Raw {
+                at: At::Entry {
+                    entry: format!("[{}]", e.index),
+                    field: "type",
+                },
+                label: Label::Name(&e.type_label),
+                score: e.score,
+                pose: e.pose.0,
+                model_frame: false,
+                id: e.id.clone(),
+            })
+            .collect(),
         EstimateFile::Scene(scene) => match role {
-            Role::Target => {
-                for (i, d) in scene.target.iter().enumerate() {
-                    if d.score < threshold {
-                        continue;
-                    }
-                    let t = library.get(&d.type_name).ok_or_else(|| {
-                        InputError::field(
-                            format!("target[{i}].type"),
-                            format!("`{}` is not in the library ({})", d.type_name, known_ids(library)),
-                        )
-                    })?;
-                    kept.push(WorldEstimate {
-                        origin: format!("target[{i}]"),
-                        type_name: t.name.clone(),
-                        score: d.score,
-                        pose: d.pose,
-                        id: None,
-                    });
-                }
-            }
-            Role::Layout => {
-                for (i, p) in scene.layout.iter().enumerate() {
-                    let t = library.get(&p.type_name).ok_or_else(|| {
-                        InputError::field(
-                            format!("layout[{i}].type"),
-                            format!("`{}` is not in the library ({})", p.type_name, known_ids(library)),
-                        )
-                    })?;
-                    kept.push(WorldEstimate {
-                        origin: format!("layout[{i}]"),
-                        type_name: t.name.clone(),
-                        score: 1.0,
-                        pose: p.pose,
-                        id: Some(p.id.clone()),
-                    });
-                }
-            }
+            Role::Target => scene
+                .target
+                .iter()
+                .enumerate()
+                .map(|(i, d)| Raw {
+                    at: At::Entry {
+                        entry: format!("target[{i}]"),
+                        field: "type",
+                    },
+                    label: Label::Name(&d.type_name),
+                    score: d.score,
+                    pose: d.pose.0,
+                    model_frame: false,
+                    id: None,
+                })
+                .collect(),
+            // Layout primitives carry no score: every one is used.
+            Role::Layout => scene
+                .layout
+                .iter()
+                .enumerate()
+                .map(|(i, p)| Raw {
+                    at: At::Entry {
+                        entry: format!("layout[{i}]"),
+                        field: "type",
+                    },
+                    label: Label::Name(&p.type_name),
+                    score: f64::INFINITY,
+                    pose: p.pose.0,
+                    model_frame: false,
+                    id: Some(p.id.clone()),
+                })
+                .collect(),
         },
+    };
+
+    let mut kept = Vec::with_capacity(raw.len());
+    for r in raw.into_iter().filter(|r| r.score >= threshold) {
+        let found = match r.label {
+            Label::BopId(id) => library.by_bop_id(id),
+            Label::Name(name) => library.by_label(name),
+        };
+        let t = found.ok_or_else(|| {
+            let what = match r.label {
+                Label::BopId(id) => format!("obj_id {id}"),
+                Label::Name(name) => format!("`{name}`"),
+            };
+            let reason = format!("{what} is not in the library ({})", known_ids(library));
+            match &r.at {
+                At::Line(line) => InputError::line(*line, Some("obj_id"), reason),
+                At::Entry { entry, field } => InputError::field(format!("{entry}.{field}"), reason),
+            }
+        })?;
+        let pose = if r.model_frame {
+            r.pose * Translation3::from(t.model_center)
+        } else {
+            r.pose
+        };
+        kept.push(WorldEstimate {
+            origin: match &r.at {
+                At::Line(line) => format!("line {line}"),
+                At::Entry { entry, .. } => entry.clone(),
+            },
+            type_name: t.name.clone(),
+            score: r.score.min(1.0),
+            pose: Pose(pose),
+            id: r.id,
+        });
     }
     Ok(merge_duplicates(kept, library))
 }

@@ -5,6 +5,7 @@
 //! recognition), and random bytes into every message decoder (a corrupt shared-memory
 //! sample must be refused, not crash the reader). The cargo-fuzz targets in `fuzz/` run
 //! the same readers for longer.
+#![allow(clippy::unwrap_used)] // a test that cannot unwrap has failed
 
 use std::path::Path;
 
@@ -55,9 +56,19 @@ fn documents() -> Vec<String> {
     let scene = {
         let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config");
         let lib = library_file::load_library(&dir.join("objects.toml"), 700.0, 1 << 20).unwrap();
-        let files = copycell_perception::convert::scene_folder_files(&dir.join("demo"), Path::new("/x"), Path::new("/x")).unwrap().unwrap();
-        let settings = copycell_perception::ingest::IngestSettings { threshold: 0.95, table_z: 0.0, epsilon_m: 0.01, name: "demo".into() };
-        copycell_perception::convert::convert(&files, &lib, &settings, 1 << 20).unwrap().to_json_string()
+        let files =
+            copycell_perception::convert::scene_folder_files(&dir.join("demo"), Path::new("/x"), Path::new("/x"))
+                .unwrap()
+                .unwrap();
+        let settings = copycell_perception::ingest::IngestSettings {
+            threshold: 0.95,
+            table_z: 0.0,
+            epsilon_m: 0.01,
+            name: "demo".into(),
+        };
+        copycell_perception::convert::convert(&files, &lib, &settings, 1 << 20)
+            .unwrap()
+            .to_json_string()
     };
     vec![
         repo_file("config/demo/target.csv"),

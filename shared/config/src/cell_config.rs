@@ -633,7 +633,11 @@ layout_camera = "layout.json"
         assert_eq!(c.planner.max_rollouts, 20_000);
         assert!(c.perception.library.is_absolute() || c.perception.library.starts_with(folder()));
         assert!(c.instance_dir().ends_with("var/cc_unit_"));
-        assert!(!c.instance_dir().to_string_lossy().contains(".."), "{}", c.instance_dir().display());
+        assert!(
+            !c.instance_dir().to_string_lossy().contains(".."),
+            "{}",
+            c.instance_dir().display()
+        );
     }
 
     #[test]

@@ -5,7 +5,7 @@ use copycell_model::{CommandId, CommandKind, JointPath, JointVector, Knot, Robot
 use iceoryx2::prelude::ZeroCopySend;
 
 use crate::header::Header;
-use crate::{Message, MessageError, check_count, stored_count};
+use crate::{MessageError, check_count, stored_count};
 
 /// A joint path carries at most this many knots (at most 50 ms apart: 102 s of motion).
 pub const MAX_KNOTS: usize = 2048;
@@ -37,16 +37,7 @@ pub struct RobotCommandMsg {
     pub knots: [KnotMsg; MAX_KNOTS],
 }
 
-impl Message for RobotCommandMsg {
-    const SCHEMA_VERSION: u32 = 1;
-    const KIND: &'static str = "robot command";
-    fn header(&self) -> &Header {
-        &self.header
-    }
-    fn header_mut(&mut self) -> &mut Header {
-        &mut self.header
-    }
-}
+message!(RobotCommandMsg, version 1, "robot command");
 
 impl RobotCommandMsg {
     pub fn fill(&mut self, command: &RobotCommand) -> Result<(), MessageError> {

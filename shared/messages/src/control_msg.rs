@@ -4,9 +4,9 @@ use bytemuck::Zeroable;
 use copycell_model::{ControlCommand, ControlOutcome, ControlReply};
 use iceoryx2::prelude::ZeroCopySend;
 
+use crate::MessageError;
 use crate::fixed_str::FixedStr;
 use crate::header::Header;
-use crate::{Message, MessageError};
 
 #[derive(Clone, Copy, Debug, ZeroCopySend, Zeroable)]
 #[repr(C)]
@@ -30,27 +30,9 @@ pub struct ControlReplyMsg {
     pub detail: FixedStr<160>,
 }
 
-impl Message for ControlRequestMsg {
-    const SCHEMA_VERSION: u32 = 1;
-    const KIND: &'static str = "control request";
-    fn header(&self) -> &Header {
-        &self.header
-    }
-    fn header_mut(&mut self) -> &mut Header {
-        &mut self.header
-    }
-}
+message!(ControlRequestMsg, version 1, "control request");
 
-impl Message for ControlReplyMsg {
-    const SCHEMA_VERSION: u32 = 1;
-    const KIND: &'static str = "control reply";
-    fn header(&self) -> &Header {
-        &self.header
-    }
-    fn header_mut(&mut self) -> &mut Header {
-        &mut self.header
-    }
-}
+message!(ControlReplyMsg, version 1, "control reply");
 
 impl ControlRequestMsg {
     pub fn fill(&mut self, command: ControlCommand) {

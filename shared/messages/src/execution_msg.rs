@@ -4,9 +4,9 @@ use bytemuck::Zeroable;
 use copycell_model::{ContentId, Execution, Outcome, Phase};
 use iceoryx2::prelude::ZeroCopySend;
 
+use crate::MessageError;
 use crate::fixed_str::FixedStr;
 use crate::header::Header;
-use crate::{Message, MessageError};
 
 #[derive(Clone, Copy, Debug, ZeroCopySend, Zeroable)]
 #[repr(C)]
@@ -22,16 +22,7 @@ pub struct ExecutionMsg {
     pub detail: FixedStr<160>,
 }
 
-impl Message for ExecutionMsg {
-    const SCHEMA_VERSION: u32 = 1;
-    const KIND: &'static str = "execution";
-    fn header(&self) -> &Header {
-        &self.header
-    }
-    fn header_mut(&mut self) -> &mut Header {
-        &mut self.header
-    }
-}
+message!(ExecutionMsg, version 1, "execution");
 
 impl ExecutionMsg {
     /// Writes `e`; a detail longer than 160 bytes is cut.

@@ -6,6 +6,22 @@
 //! functions, and the round trip is exact. A message is always written into zeroed memory
 //! (see [`Message`]), so unused slots are zero and nothing uninitialised crosses processes.
 
+/// Implements [`Message`] for a struct whose first field is `header: Header`.
+macro_rules! message {
+    ($type:ty, version $version:literal, $kind:literal) => {
+        impl $crate::Message for $type {
+            const SCHEMA_VERSION: u32 = $version;
+            const KIND: &'static str = $kind;
+            fn header(&self) -> &$crate::Header {
+                &self.header
+            }
+            fn header_mut(&mut self) -> &mut $crate::Header {
+                &mut self.header
+            }
+        }
+    };
+}
+
 mod command_msg;
 mod control_msg;
 mod execution_msg;

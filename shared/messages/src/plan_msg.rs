@@ -8,7 +8,7 @@ use crate::fixed_str::FixedStr;
 use crate::header::Header;
 use crate::pose_msg::PoseMsg;
 use crate::scene_msg::MAX_DETECTIONS;
-use crate::{Message, MessageError, check_count, stored_count};
+use crate::{MessageError, check_count, stored_count};
 
 pub const MAX_STEPS: usize = 64;
 const NO_DETECTION: i32 = -1;
@@ -52,16 +52,7 @@ pub struct PlanMsg {
     pub steps: [StepMsg; MAX_STEPS],
 }
 
-impl Message for PlanMsg {
-    const SCHEMA_VERSION: u32 = 1;
-    const KIND: &'static str = "plan";
-    fn header(&self) -> &Header {
-        &self.header
-    }
-    fn header_mut(&mut self) -> &mut Header {
-        &mut self.header
-    }
-}
+message!(PlanMsg, version 1, "plan");
 
 const OPERATORS: [Operator; 4] = [
     Operator::PutOnTable,
@@ -174,39 +165,7 @@ impl PlanMsg {
 mod tests {
     use super::*;
     use crate::testing::zeroed;
-    use copycell_model::Pose;
-    use nalgebra::{UnitQuaternion, Vector3};
-
-    fn plan(n: usize) -> Plan {
-        let op = |i: usize| OPERATORS[i % 4];
-        Plan {
-            scene_id: Some(ContentId(0xfeed_beef)),
-            status: PlanStatus::Partial,
-            reward: 0.875,
-            rollouts: 159,
-            elapsed_ms: 12.345678,
-            seed: 42,
-            steps: (0..n)
-                .map(|i| Step {
-                    object: format!("L{i}"),
-                    type_name: "brick-80".into(),
-                    operator: op(i),
-                    supports: (0..op(i).support_count()).map(|k| format!("L{k}")).collect(),
-                    rotated: i % 3 == 0,
-                    detection: (i % 2 == 0).then_some(i / 2),
-                    pick: Pose::new(
-                        Vector3::new(0.4, -0.3 + 0.01 * i as f64, 0.015),
-                        UnitQuaternion::identity(),
-                    ),
-                    place: Pose::new(
-                        Vector3::new(0.5, 0.2, 0.015 + 0.03 * i as f64),
-                        UnitQuaternion::from_euler_angles(0.0, 0.0, 0.3),
-                    ),
-                })
-                .collect(),
-            unmatched_detections: vec![4, 9],
-        }
-    }
+    use copycell_model::samples::plan;
 
     #[test]
     fn round_trip_is_exact() {

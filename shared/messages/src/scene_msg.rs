@@ -8,7 +8,7 @@ use nalgebra::{IsometryMatrix3, Matrix3, Vector3};
 use crate::fixed_str::FixedStr;
 use crate::header::Header;
 use crate::pose_msg::PoseMsg;
-use crate::{Message, MessageError, check_count, stored_count};
+use crate::{MessageError, check_count, stored_count};
 
 pub const MAX_LIBRARY: usize = 64;
 pub const MAX_LAYOUT: usize = 64;
@@ -73,16 +73,7 @@ pub struct SceneMsg {
     pub target: [DetectionMsg; MAX_DETECTIONS],
 }
 
-impl Message for SceneMsg {
-    const SCHEMA_VERSION: u32 = 1;
-    const KIND: &'static str = "scene";
-    fn header(&self) -> &Header {
-        &self.header
-    }
-    fn header_mut(&mut self) -> &mut Header {
-        &mut self.header
-    }
-}
+message!(SceneMsg, version 1, "scene");
 
 impl SceneMsg {
     /// Writes `scene` and its content id ([`Scene::id`], computed once by the caller:
@@ -210,60 +201,7 @@ impl SceneMsg {
 mod tests {
     use super::*;
     use crate::testing::zeroed;
-    use copycell_model::Pose;
-    use nalgebra::UnitQuaternion;
-
-    pub fn scene(n: usize, with_camera: bool) -> Scene {
-        let library = Library::new(vec![
-            PrimitiveType {
-                name: "brick-80".into(),
-                size: Vector3::new(0.08, 0.04, 0.03),
-                mass_kg: 0.05,
-                bop_obj_id: Some(7),
-                model_center: Vector3::zeros(),
-            },
-            PrimitiveType {
-                name: "cube".into(),
-                size: Vector3::new(0.04, 0.04, 0.04),
-                mass_kg: 0.04,
-                bop_obj_id: None,
-                model_center: Vector3::new(0.001, -0.002, 0.003),
-            },
-        ])
-        .unwrap();
-        let pose = |i: usize| {
-            Pose::new(
-                Vector3::new(0.1 * i as f64, -0.3, 0.015 + 1e-17 * i as f64),
-                UnitQuaternion::from_euler_angles(0.0, 0.0, 0.1 * i as f64 + 1e-3),
-            )
-        };
-        Scene {
-            name: "arch-5".into(),
-            table_z: 0.0125,
-            epsilon_m: 0.01,
-            library,
-            layout: (0..n)
-                .map(|i| LayoutPrimitive {
-                    id: format!("L{i}"),
-                    type_name: if i % 2 == 0 { "brick-80" } else { "cube" }.into(),
-                    pose: pose(i),
-                })
-                .collect(),
-            target: (0..n)
-                .map(|i| Detection {
-                    type_name: "cube".into(),
-                    score: 0.95 + i as f64 * 1e-4,
-                    pose: pose(i + 100),
-                })
-                .collect(),
-            camera: with_camera.then(|| Camera {
-                t_world_camera: IsometryMatrix3::new(Vector3::new(1.0, 0.2, 0.4), Vector3::new(0.3, -1.2, 0.7)),
-                k: Matrix3::new(600.0, 0.0, 360.0, 0.0, 601.5, 270.0, 0.0, 0.0, 1.0),
-                width: 720,
-                height: 540,
-            }),
-        }
-    }
+    use copycell_model::samples::scene;
 
     #[test]
     fn round_trip_is_exact() {

@@ -4,9 +4,9 @@ use bytemuck::Zeroable;
 use copycell_model::{CommandId, CommandState, GripperState, JointVector, RobotMode, RobotState, SafetyMode};
 use iceoryx2::prelude::ZeroCopySend;
 
+use crate::MessageError;
 use crate::header::Header;
 use crate::pose_msg::PoseMsg;
-use crate::{Message, MessageError};
 
 #[derive(Clone, Copy, Debug, ZeroCopySend, Zeroable)]
 #[repr(C)]
@@ -30,16 +30,7 @@ pub struct RobotStateMsg {
     pub last_command_id: u64,
 }
 
-impl Message for RobotStateMsg {
-    const SCHEMA_VERSION: u32 = 1;
-    const KIND: &'static str = "robot state";
-    fn header(&self) -> &Header {
-        &self.header
-    }
-    fn header_mut(&mut self) -> &mut Header {
-        &mut self.header
-    }
-}
+message!(RobotStateMsg, version 1, "robot state");
 
 impl RobotStateMsg {
     pub fn fill(&mut self, s: &RobotState) {

@@ -6,7 +6,7 @@ use iceoryx2::prelude::ZeroCopySend;
 
 use crate::fixed_str::FixedStr;
 use crate::header::Header;
-use crate::{Message, MessageError, check_count, stored_count};
+use crate::{MessageError, check_count, stored_count};
 
 pub const MAX_PROCESSES: usize = 16;
 
@@ -37,16 +37,7 @@ pub struct SupervisorMsg {
     pub processes: [ProcessMsg; MAX_PROCESSES],
 }
 
-impl Message for SupervisorMsg {
-    const SCHEMA_VERSION: u32 = 1;
-    const KIND: &'static str = "supervisor";
-    fn header(&self) -> &Header {
-        &self.header
-    }
-    fn header_mut(&mut self) -> &mut Header {
-        &mut self.header
-    }
-}
+message!(SupervisorMsg, version 1, "supervisor");
 
 impl SupervisorMsg {
     /// Writes the table; a last error longer than 160 bytes is cut.

@@ -19,6 +19,7 @@ pub mod plan;
 pub mod pose;
 pub mod process_table;
 pub mod robot;
+pub mod samples;
 pub mod scene;
 
 pub use camera::Camera;

@@ -36,17 +36,13 @@ use copycell_messages::{
 };
 use copycell_model::plan::PlanJson;
 use copycell_model::scene::SceneJson;
-use copycell_model::{
-    Camera, ContentId, Detection, LayoutPrimitive, Library, Operator, Plan, PlanStatus, Pose, PrimitiveType, Scene,
-    Step,
-};
+use copycell_model::{ContentId, Plan, Scene};
 use copycell_transport::channels::{self, Channel};
 use copycell_transport::testing::IsolatedPrefix;
 use copycell_transport::waitset::CallbackProgression;
 use copycell_transport::{CellNode, Received, SignalHandling};
 use iceoryx2::config::Config;
 use iceoryx2::prelude::{FileName, SemanticString};
-use nalgebra::{IsometryMatrix3, Matrix3, UnitQuaternion, Vector3};
 
 type Res<T> = Result<T, Box<dyn Error>>;
 
@@ -79,13 +75,6 @@ trait Payload: Sized + PartialEq + 'static {
     fn content_id(&self) -> ContentId;
 }
 
-fn pose(i: usize) -> Pose {
-    Pose::new(
-        Vector3::new(0.1 * i as f64, -0.3, 0.015 + 1e-17 * i as f64),
-        UnitQuaternion::from_euler_angles(0.0, 0.0, 0.1 * i as f64 + 1e-3),
-    )
-}
-
 impl Payload for Scene {
     type Msg = SceneMsg;
     const NAME: &'static str = "scene";
@@ -96,49 +85,7 @@ impl Payload for Scene {
 
     /// 64 layout primitives and 64 detections (the message's capacity), with a camera.
     fn build() -> Scene {
-        let library = Library::new(vec![
-            PrimitiveType {
-                name: "brick-80".into(),
-                size: Vector3::new(0.08, 0.04, 0.03),
-                mass_kg: 0.05,
-                bop_obj_id: Some(7),
-                model_center: Vector3::zeros(),
-            },
-            PrimitiveType {
-                name: "cube".into(),
-                size: Vector3::new(0.04, 0.04, 0.04),
-                mass_kg: 0.04,
-                bop_obj_id: None,
-                model_center: Vector3::new(0.001, -0.002, 0.003),
-            },
-        ])
-        .expect("a valid library");
-        Scene {
-            name: "arch-64".into(),
-            table_z: 0.0125,
-            epsilon_m: 0.01,
-            library,
-            layout: (0..MAX_LAYOUT)
-                .map(|i| LayoutPrimitive {
-                    id: format!("L{i}"),
-                    type_name: if i % 2 == 0 { "brick-80" } else { "cube" }.into(),
-                    pose: pose(i),
-                })
-                .collect(),
-            target: (0..MAX_DETECTIONS)
-                .map(|i| Detection {
-                    type_name: "cube".into(),
-                    score: 0.95 + i as f64 * 1e-4,
-                    pose: pose(i + 100),
-                })
-                .collect(),
-            camera: Some(Camera {
-                t_world_camera: IsometryMatrix3::new(Vector3::new(1.0, 0.2, 0.4), Vector3::new(0.3, -1.2, 0.7)),
-                k: Matrix3::new(600.0, 0.0, 360.0, 0.0, 601.5, 270.0, 0.0, 0.0, 1.0),
-                width: 720,
-                height: 540,
-            }),
-        }
+        copycell_model::samples::scene(MAX_LAYOUT.min(MAX_DETECTIONS), true)
     }
 
     fn fill(&self, id: ContentId, msg: &mut SceneMsg) -> Result<(), MessageError> {
@@ -180,42 +127,7 @@ impl Payload for Plan {
 
     /// 64 steps (the message's capacity).
     fn build() -> Plan {
-        const OPS: [Operator; 4] = [
-            Operator::PutOnTable,
-            Operator::PutOn,
-            Operator::PutOnAlongX,
-            Operator::PutOnAlongY,
-        ];
-        Plan {
-            scene_id: Some(ContentId(0xfeed_beef)),
-            status: PlanStatus::Partial,
-            reward: 0.875,
-            rollouts: 159,
-            elapsed_ms: 12.345678,
-            seed: 42,
-            steps: (0..MAX_STEPS)
-                .map(|i| {
-                    let op = OPS[i % 4];
-                    Step {
-                        object: format!("L{i}"),
-                        type_name: "brick-80".into(),
-                        operator: op,
-                        supports: (0..op.support_count()).map(|k| format!("L{k}")).collect(),
-                        rotated: i % 3 == 0,
-                        detection: (i % 2 == 0).then_some(i / 2),
-                        pick: Pose::new(
-                            Vector3::new(0.4, -0.3 + 0.01 * i as f64, 0.015),
-                            UnitQuaternion::identity(),
-                        ),
-                        place: Pose::new(
-                            Vector3::new(0.5, 0.2, 0.015 + 0.03 * i as f64),
-                            UnitQuaternion::from_euler_angles(0.0, 0.0, 0.3),
-                        ),
-                    }
-                })
-                .collect(),
-            unmatched_detections: vec![4, 9],
-        }
+        copycell_model::samples::plan(MAX_STEPS)
     }
 
     fn fill(&self, id: ContentId, msg: &mut PlanMsg) -> Result<(), MessageError> {

@@ -16,7 +16,7 @@ use iceoryx2::port::server::Server;
 use crate::Ipc;
 use crate::channels::CONTROL;
 use crate::error::TransportError;
-use crate::node::{CellNode, is_transient};
+use crate::node::{CellNode, zeroed_sample};
 
 type ControlService =
     iceoryx2::service::port_factory::request_response::PortFactory<Ipc, ControlRequestMsg, (), ControlReplyMsg, ()>;
@@ -38,7 +38,6 @@ impl CellNode {
                     .enable_safe_overflow_for_responses(true)
                     .open_or_create()
             },
-            is_transient,
             |reason| TransportError::Service {
                 channel: CONTROL.name,
                 reason,
@@ -49,25 +48,9 @@ impl CellNode {
     /// Serves operator commands for this process.
     pub fn control_server(&self) -> Result<ControlServer, TransportError> {
         let service = self.open_control()?;
-        let server = self.retrying(
-            || service.server_builder().create(),
-            is_transient,
-            |reason| TransportError::Port {
-                channel: CONTROL.name,
-                port: "server",
-                reason,
-            },
-        )?;
+        let server = self.port(CONTROL.name, "server", || service.server_builder().create())?;
         let event = self.open_event(CONTROL.name, CONTROL.max_servers, CONTROL.max_nodes)?;
-        let listener = self.retrying(
-            || event.listener_builder().create(),
-            is_transient,
-            |reason| TransportError::Port {
-                channel: CONTROL.name,
-                port: "listener",
-                reason,
-            },
-        )?;
+        let listener = self.port(CONTROL.name, "listener", || event.listener_builder().create())?;
         Ok(ControlServer {
             server,
             listener,
@@ -78,25 +61,9 @@ impl CellNode {
     /// Sends operator commands.
     pub fn control_client(&self) -> Result<ControlClient, TransportError> {
         let service = self.open_control()?;
-        let client = self.retrying(
-            || service.client_builder().create(),
-            is_transient,
-            |reason| TransportError::Port {
-                channel: CONTROL.name,
-                port: "client",
-                reason,
-            },
-        )?;
+        let client = self.port(CONTROL.name, "client", || service.client_builder().create())?;
         let event = self.open_event(CONTROL.name, CONTROL.max_servers, CONTROL.max_nodes)?;
-        let notifier = self.retrying(
-            || event.notifier_builder().create(),
-            is_transient,
-            |reason| TransportError::Port {
-                channel: CONTROL.name,
-                port: "notifier",
-                reason,
-            },
-        )?;
+        let notifier = self.port(CONTROL.name, "notifier", || event.notifier_builder().create())?;
         Ok(ControlClient {
             client,
             notifier,
@@ -171,12 +138,7 @@ impl ControlServer {
             let response = request
                 .loan_uninit()
                 .map_err(|e| TransportError::io(CONTROL.name, "loan reply", e))?;
-            // SAFETY: ControlReplyMsg is Zeroable; the zeroed payload is initialised.
-            let mut response = unsafe {
-                let mut r = response;
-                r.payload_mut().as_mut_ptr().write_bytes(0, 1);
-                r.assume_init()
-            };
+            let mut response = zeroed_sample!(response);
             let out = response.payload_mut();
             out.fill(&reply).map_err(|source| TransportError::Message {
                 channel: CONTROL.name,
@@ -211,12 +173,7 @@ impl ControlClient {
             .loan_uninit()
             .map_err(|e| TransportError::io(CONTROL.name, "loan request", e))?;
         self.sequence += 1;
-        // SAFETY: ControlRequestMsg is Zeroable; the zeroed payload is initialised.
-        let mut request = unsafe {
-            let mut r = request;
-            r.payload_mut().as_mut_ptr().write_bytes(0, 1);
-            r.assume_init()
-        };
+        let mut request = zeroed_sample!(request);
         let msg = request.payload_mut();
         msg.fill(command);
         msg.header = header::<ControlRequestMsg>(self.sequence);

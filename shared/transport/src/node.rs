@@ -118,7 +118,6 @@ impl CellNode {
                     .max_nodes(q.max_nodes)
                     .open_or_create()
             },
-            is_transient,
             |reason| TransportError::Service {
                 channel: channel.name,
                 reason,
@@ -144,7 +143,6 @@ impl CellNode {
                     .max_nodes(max_nodes)
                     .open_or_create()
             },
-            is_transient,
             |reason| TransportError::Service { channel, reason },
         )
     }
@@ -156,19 +154,28 @@ impl CellNode {
         })
     }
 
+    /// Creates a port (`port` names it in errors) of `channel`, retrying like [`Self::retrying`].
+    pub(crate) fn port<T, E: Debug>(
+        &self,
+        channel: &'static str,
+        port: &'static str,
+        create: impl FnMut() -> Result<T, E>,
+    ) -> Result<T, TransportError> {
+        self.retrying(create, |reason| TransportError::Port { channel, port, reason })
+    }
+
     /// Runs `create` until it succeeds, cleaning up dead nodes between tries while the
-    /// error is one a crashed peer causes (`retryable`).
+    /// error is one a crashed peer (or a concurrent opener) causes.
     pub(crate) fn retrying<T, E: Debug>(
         &self,
         mut create: impl FnMut() -> Result<T, E>,
-        retryable: impl Fn(&E) -> bool,
         fail: impl FnOnce(String) -> TransportError,
     ) -> Result<T, TransportError> {
         let mut last = None;
         for attempt in 0..ATTEMPTS {
             match create() {
                 Ok(v) => return Ok(v),
-                Err(e) if retryable(&e) => {
+                Err(e) if is_transient(&e) => {
                     if attempt == 0 {
                         tracing::warn!(node = %self.name, "{e:?}: cleaning up dead nodes and retrying");
                     }
@@ -185,8 +192,9 @@ impl CellNode {
     }
 }
 
-/// Errors a crashed peer (or a concurrent opener) causes, which a retry fixes.
-pub(crate) fn is_transient(e: &impl Debug) -> bool {
+/// Errors a crashed peer (or a concurrent opener) causes, which a retry fixes. iceoryx2
+/// nests them in per-port and per-pattern enums; their variant names are matched.
+fn is_transient(e: &impl Debug) -> bool {
     let text = format!("{e:?}");
     [
         "ExceedsMaxSupported",
@@ -201,3 +209,18 @@ pub(crate) fn is_transient(e: &impl Debug) -> bool {
     .iter()
     .any(|k| text.contains(k))
 }
+
+/// Zeroes a loaned, uninitialised sample (request, response) and marks it initialised.
+/// Sound because every message type is `bytemuck::Zeroable`.
+macro_rules! zeroed_sample {
+    ($uninit:expr) => {{
+        let mut uninit = $uninit;
+        // SAFETY: the payload is a `Message`, hence `Zeroable`: all-zero bytes are a valid
+        // value, and the whole payload is written before `assume_init`.
+        unsafe {
+            uninit.payload_mut().as_mut_ptr().write_bytes(0, 1);
+            uninit.assume_init()
+        }
+    }};
+}
+pub(crate) use zeroed_sample;

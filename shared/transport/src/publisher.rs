@@ -10,7 +10,7 @@ use iceoryx2::prelude::PortFactory;
 use crate::Ipc;
 use crate::channels::Channel;
 use crate::error::TransportError;
-use crate::node::{CellNode, PubSubService, is_transient};
+use crate::node::{CellNode, PubSubService, zeroed_sample};
 
 pub struct Publisher<M: Message> {
     service: PubSubService<M>,
@@ -25,25 +25,9 @@ impl CellNode {
     /// Opens a channel for writing.
     pub fn publisher<M: Message>(&self, channel: &Channel<M>) -> Result<Publisher<M>, TransportError> {
         let service = self.open_pubsub(channel)?;
-        let publisher = self.retrying(
-            || service.publisher_builder().create(),
-            is_transient,
-            |reason| TransportError::Port {
-                channel: channel.name,
-                port: "publisher",
-                reason,
-            },
-        )?;
+        let publisher = self.port(channel.name, "publisher", || service.publisher_builder().create())?;
         let event = self.open_event(channel.name, channel.qos.max_subscribers, channel.qos.max_nodes)?;
-        let notifier = self.retrying(
-            || event.notifier_builder().create(),
-            is_transient,
-            |reason| TransportError::Port {
-                channel: channel.name,
-                port: "notifier",
-                reason,
-            },
-        )?;
+        let notifier = self.port(channel.name, "notifier", || event.notifier_builder().create())?;
         Ok(Publisher {
             service,
             publisher,
@@ -67,16 +51,11 @@ impl<M: Message> Publisher<M> {
         schema_version: u32,
         fill: impl FnOnce(&mut M) -> Result<(), E>,
     ) -> Result<usize, PublishError<E>> {
-        let mut sample = self
+        let sample = self
             .publisher
             .loan_uninit()
             .map_err(|e| PublishError::Transport(TransportError::io(self.channel, "loan", e)))?;
-        // SAFETY: `M: Zeroable`, so all-zero bytes are a valid `M`; after zeroing the whole
-        // payload the sample is initialised.
-        let mut sample = unsafe {
-            sample.payload_mut().as_mut_ptr().write_bytes(0, 1);
-            sample.assume_init()
-        };
+        let mut sample = zeroed_sample!(sample);
         let payload = sample.payload_mut();
         fill(payload).map_err(PublishError::Fill)?;
         self.sequence += 1;

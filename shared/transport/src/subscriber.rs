@@ -12,7 +12,7 @@ use iceoryx2::sample::Sample;
 use crate::Ipc;
 use crate::channels::Channel;
 use crate::error::TransportError;
-use crate::node::{CellNode, is_transient};
+use crate::node::CellNode;
 
 pub struct Subscriber<M: Message> {
     subscriber: IoxSubscriber<Ipc, M, ()>,
@@ -44,30 +44,14 @@ impl CellNode {
     /// Opens a channel for reading; it receives the channel's history first.
     pub fn subscriber<M: Message>(&self, channel: &Channel<M>) -> Result<Subscriber<M>, TransportError> {
         let service = self.open_pubsub(channel)?;
-        let subscriber = self.retrying(
-            || {
-                service
-                    .subscriber_builder()
-                    .buffer_size(channel.qos.subscriber_buffer)
-                    .create()
-            },
-            is_transient,
-            |reason| TransportError::Port {
-                channel: channel.name,
-                port: "subscriber",
-                reason,
-            },
-        )?;
+        let subscriber = self.port(channel.name, "subscriber", || {
+            service
+                .subscriber_builder()
+                .buffer_size(channel.qos.subscriber_buffer)
+                .create()
+        })?;
         let event = self.open_event(channel.name, channel.qos.max_subscribers, channel.qos.max_nodes)?;
-        let listener = self.retrying(
-            || event.listener_builder().create(),
-            is_transient,
-            |reason| TransportError::Port {
-                channel: channel.name,
-                port: "listener",
-                reason,
-            },
-        )?;
+        let listener = self.port(channel.name, "listener", || event.listener_builder().create())?;
         Ok(Subscriber {
             subscriber,
             listener,

@@ -1,4 +1,5 @@
 //! Pub/sub over real iceoryx2 shared memory, one isolated prefix per test.
+#![allow(clippy::unwrap_used)] // a test that cannot unwrap has failed
 
 use std::time::Duration;
 
