@@ -25,12 +25,7 @@ fn scene_json(name: &str) -> String {
 
 fn up(cell: &mut TestCell, extra: &[&str]) -> u32 {
     let mut cmd = cell.command("copycell");
-    cmd.arg("up")
-        .arg("--config")
-        .arg(&cell.config_path)
-        .arg("--quiet")
-        .args(extra)
-        .stdout(Stdio::null());
+    cmd.arg("up").arg("--config").arg(&cell.config_path).arg("--quiet").args(extra).stdout(Stdio::null());
     cell.spawn(cmd)
 }
 
@@ -53,10 +48,7 @@ fn a_killed_child_is_restarted_and_its_channel_works_again() {
     });
     cell.drop_into_inbox("first.json", scene_json("first").as_bytes());
     let (first_id, first_epoch) = wait_for(TIMEOUT, "the first scene", || {
-        scenes
-            .receive()
-            .unwrap()
-            .map(|m| (m.scene_id(), m.header.sender_epoch_ns))
+        scenes.receive().unwrap().map(|m| (m.scene_id(), m.header.sender_epoch_ns))
     });
 
     unsafe { libc::kill(first_pid as libc::pid_t, libc::SIGKILL) };
@@ -70,18 +62,13 @@ fn a_killed_child_is_restarted_and_its_channel_works_again() {
 
     // The restarted perception republishes the same scene id, from a new sender epoch …
     let (again_id, again_epoch) = wait_for(TIMEOUT, "the scene republished", || {
-        scenes
-            .receive()
-            .unwrap()
-            .map(|m| (m.scene_id(), m.header.sender_epoch_ns))
+        scenes.receive().unwrap().map(|m| (m.scene_id(), m.header.sender_epoch_ns))
     });
     assert_eq!(again_id, first_id);
     assert_ne!(again_epoch, first_epoch);
     // … and takes new scenes.
     cell.drop_into_inbox("second.json", scene_json("second").as_bytes());
-    let second: ContentId = wait_for(TIMEOUT, "the second scene", || {
-        scenes.receive().unwrap().map(|m| m.scene_id())
-    });
+    let second: ContentId = wait_for(TIMEOUT, "the second scene", || scenes.receive().unwrap().map(|m| m.scene_id()));
     assert_ne!(second, first_id);
 }
 
@@ -147,12 +134,7 @@ fn once_exits_with_the_documented_codes() {
     // A scene perception itself rejects (too many primitives for a message): exit 2.
     let mut big = Scene::from_json_str(&scene_json("big")).unwrap();
     let template = big.layout[0].clone();
-    big.layout = (0..70)
-        .map(|i| LayoutPrimitive {
-            id: format!("L{i}"),
-            ..template.clone()
-        })
-        .collect();
+    big.layout = (0..70).map(|i| LayoutPrimitive { id: format!("L{i}").parse().unwrap(), ..template }).collect();
     let big_path = cell.dir.join("big.json");
     std::fs::write(&big_path, big.to_json_string()).unwrap();
     let (code, text) = once(&cell, &big_path);
@@ -163,9 +145,7 @@ fn once_exits_with_the_documented_codes() {
     let broken = cell.dir.join("broken.toml");
     std::fs::write(
         &broken,
-        std::fs::read_to_string(&cell.config_path)
-            .unwrap()
-            .replace("inbox_poll_ms = 20", "inbox_poll_ms = \"often\""),
+        std::fs::read_to_string(&cell.config_path).unwrap().replace("inbox_poll_ms = 20", "inbox_poll_ms = \"often\""),
     )
     .unwrap();
     let out = cell
@@ -180,10 +160,7 @@ fn once_exits_with_the_documented_codes() {
         .unwrap();
     assert_eq!(out.status.code(), Some(2));
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(
-        err.contains("broken.toml") && err.contains("perception.inbox_poll_ms"),
-        "{err}"
-    );
+    assert!(err.contains("broken.toml") && err.contains("perception.inbox_poll_ms"), "{err}");
 }
 
 #[test]
@@ -193,22 +170,11 @@ fn operator_commands_get_plain_answers() {
     {
         let node = cell.node("test");
         let table = node.subscriber(&SUPERVISOR).unwrap();
-        wait_for(TIMEOUT, "perception running", || {
-            process(&table, "perception").filter(|p| p.alive)
-        });
+        wait_for(TIMEOUT, "perception running", || process(&table, "perception").filter(|p| p.alive));
     }
-    let out = cell
-        .command("copycell")
-        .arg("pause")
-        .arg("--config")
-        .arg(&cell.config_path)
-        .output()
-        .unwrap();
+    let out = cell.command("copycell").arg("pause").arg("--config").arg(&cell.config_path).output().unwrap();
     let text = String::from_utf8_lossy(&out.stdout);
-    assert!(
-        text.contains("perception: not handled: perception ingests scenes and has no build to pause"),
-        "{text}"
-    );
+    assert!(text.contains("perception: not handled: perception ingests scenes and has no build to pause"), "{text}");
     assert!(text.contains("planner: not running (not built yet"), "{text}");
     assert_eq!(out.status.code(), Some(1), "nobody paused anything: {text}");
 }

@@ -16,20 +16,15 @@ use copycell_transport::{CellNode, IceoryxConfig, SignalHandling, cleanup, iceor
 
 /// The repository root.
 pub fn repo() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("..")
-        .canonicalize()
-        .expect("the repository exists")
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("..").canonicalize().expect("the repository exists")
 }
 
 /// A binary of the workspace, from the `target/<profile>/` folder this test runs from.
 /// `cargo test --workspace` builds it because its own package has integration tests.
 pub fn binary(name: &str) -> PathBuf {
     let exe = std::env::current_exe().expect("the test knows its path");
-    let dir = exe
-        .parent()
-        .and_then(|d| if d.ends_with("deps") { d.parent() } else { Some(d) })
-        .expect("a target folder");
+    let dir =
+        exe.parent().and_then(|d| if d.ends_with("deps") { d.parent() } else { Some(d) }).expect("a target folder");
     let path = dir.join(name);
     assert!(
         path.is_file(),
@@ -104,14 +99,7 @@ level = "info"
         )
         .expect("the test configuration is valid");
         let ice = iceoryx2_config(&config).expect("iceoryx2 configuration");
-        TestCell {
-            dir,
-            prefix,
-            config_path,
-            config,
-            ice,
-            children: Vec::new(),
-        }
+        TestCell { dir, prefix, config_path, config, ice, children: Vec::new() }
     }
 
     /// A node of the test itself, to read and write the cell's channels.
@@ -122,9 +110,7 @@ level = "info"
     /// A command for a workspace binary, with this cell's prefix in its environment.
     pub fn command(&self, binary_name: &str) -> Command {
         let mut cmd = Command::new(binary(binary_name));
-        cmd.env(copycell_config::PREFIX_ENV, &self.prefix)
-            .env_remove("RUST_LOG")
-            .current_dir(&self.dir);
+        cmd.env(copycell_config::PREFIX_ENV, &self.prefix).env_remove("RUST_LOG").current_dir(&self.dir);
         cmd
     }
 
@@ -138,11 +124,7 @@ level = "info"
 
     /// Takes back a started process (to wait for it or signal it).
     pub fn take(&mut self, pid: u32) -> Child {
-        let i = self
-            .children
-            .iter()
-            .position(|c| c.id() == pid)
-            .expect("a started process");
+        let i = self.children.iter().position(|c| c.id() == pid).expect("a started process");
         self.children.remove(i)
     }
 
@@ -196,11 +178,7 @@ pub fn wait_for<T>(timeout: Duration, what: &str, mut f: impl FnMut() -> Option<
         if let Some(v) = f() {
             return v;
         }
-        assert!(
-            Instant::now() < deadline,
-            "timed out after {} s waiting for {what}",
-            timeout.as_secs_f64()
-        );
+        assert!(Instant::now() < deadline, "timed out after {} s waiting for {what}", timeout.as_secs_f64());
         std::thread::sleep(Duration::from_millis(10));
     }
 }
@@ -209,9 +187,7 @@ pub fn wait_for<T>(timeout: Duration, what: &str, mut f: impl FnMut() -> Option<
 pub fn is_alive(pid: u32) -> bool {
     let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).unwrap_or_default();
     // Field 3 is the state; Z (zombie) and X (dead) do not count.
-    stat.rsplit_once(") ")
-        .map(|(_, rest)| !rest.starts_with('Z') && !rest.starts_with('X'))
-        .unwrap_or(false)
+    stat.rsplit_once(") ").map(|(_, rest)| !rest.starts_with('Z') && !rest.starts_with('X')).unwrap_or(false)
 }
 
 /// CPU time (user + system) a process has used, in clock ticks, from /proc.

@@ -22,13 +22,7 @@ impl RotatingLog {
         }
         let file = OpenOptions::new().create(true).append(true).open(&path)?;
         let size = file.metadata()?.len();
-        Ok(RotatingLog {
-            path,
-            file: Some(file),
-            size,
-            max_bytes,
-            keep,
-        })
+        Ok(RotatingLog { path, file: Some(file), size, max_bytes, keep })
     }
 
     pub fn write_line(&mut self, line: &str) -> std::io::Result<()> {
@@ -81,11 +75,7 @@ pub struct LogSink {
 
 impl LogSink {
     pub fn new(name: &'static str, log: RotatingLog, echo: bool) -> LogSink {
-        LogSink {
-            name,
-            log: Arc::new(Mutex::new(log)),
-            echo,
-        }
+        LogSink { name, log: Arc::new(Mutex::new(log)), echo }
     }
 
     /// Writes one line to the log (and the terminal).

@@ -173,12 +173,7 @@ fn up(args: UpArgs) -> ExitCode {
     ));
 
     // The scene goes into the inbox before anything starts, so bad input stops us here.
-    let prepared = match args
-        .scene
-        .as_deref()
-        .map(|s| scene_input::prepare(s, &config, &bin_dir))
-        .transpose()
-    {
+    let prepared = match args.scene.as_deref().map(|s| scene_input::prepare(s, &config, &bin_dir)).transpose() {
         Ok(p) => p,
         Err(SceneInputError::Bad(e)) => {
             eprintln!("error: {e}");
@@ -259,10 +254,9 @@ fn up(args: UpArgs) -> ExitCode {
     drop(sup);
     match cleanup::remove_if_unused(&ice) {
         Some(_) => say(&format!("stopped; no shared memory of `{}` is left", config.prefix)),
-        None => say(&format!(
-            "stopped; another process of `{}` is still running, its shared memory stays",
-            config.prefix
-        )),
+        None => {
+            say(&format!("stopped; another process of `{}` is still running, its shared memory stays", config.prefix))
+        }
     }
     match finish {
         Ok(Some(f)) => {
@@ -308,11 +302,7 @@ fn supervise(
             match event {
                 Event::Started { name, pid } => say(&format!("{name} started (pid {pid})")),
                 Event::Exited { name, exit } => say(&format!("{name} exited: {exit}")),
-                Event::GaveUp {
-                    name,
-                    reason,
-                    exit_code,
-                } => {
+                Event::GaveUp { name, reason, exit_code } => {
                     say(&format!("{name}: {reason}"));
                     if let Some((w, _, _)) = &once {
                         return Ok(Some(w.on_gave_up(name, &reason, exit_code)));

@@ -30,11 +30,7 @@ pub struct OnceWatch {
 
 impl OnceWatch {
     pub fn new(scene_id: ContentId, last: LastStage) -> OnceWatch {
-        OnceWatch {
-            scene_id,
-            last,
-            plan_id: None,
-        }
+        OnceWatch { scene_id, last, plan_id: None }
     }
 
     pub fn on_scene(&mut self, id: ContentId, name: &str) -> Option<Finish> {
@@ -73,10 +69,9 @@ impl OnceWatch {
             return None;
         }
         match e.outcome {
-            Outcome::BuildDone => Some(Finish {
-                code: exit::OK,
-                message: format!("built plan {} ({} steps)", e.plan_id, e.step_count),
-            }),
+            Outcome::BuildDone => {
+                Some(Finish { code: exit::OK, message: format!("built plan {} ({} steps)", e.plan_id, e.step_count) })
+            }
             Outcome::Failed | Outcome::Rejected | Outcome::Cancelled => Some(Finish {
                 code: exit::FAILED,
                 message: format!(
@@ -94,23 +89,13 @@ impl OnceWatch {
 
     /// The scene file was rejected by perception.
     pub fn on_rejected(&self, error: &str) -> Finish {
-        Finish {
-            code: exit::BAD_INPUT,
-            message: format!("the scene was rejected: {}", error.trim()),
-        }
+        Finish { code: exit::BAD_INPUT, message: format!("the scene was rejected: {}", error.trim()) }
     }
 
     /// A process was given up by the supervisor.
     pub fn on_gave_up(&self, name: &str, reason: &str, exit_code: Option<i32>) -> Finish {
-        let code = if exit_code == Some(i32::from(exit::BAD_INPUT)) {
-            exit::BAD_INPUT
-        } else {
-            exit::FAILED
-        };
-        Finish {
-            code,
-            message: format!("{name}: {reason}"),
-        }
+        let code = if exit_code == Some(i32::from(exit::BAD_INPUT)) { exit::BAD_INPUT } else { exit::FAILED };
+        Finish { code, message: format!("{name}: {reason}") }
     }
 }
 
@@ -141,15 +126,9 @@ mod tests {
         let mut w = OnceWatch::new(ContentId(5), LastStage::Plan);
         assert_eq!(w.on_scene(ContentId(5), "demo"), None);
         assert_eq!(w.on_plan(ContentId(9), &plan(4, PlanStatus::Solved)), None);
-        assert_eq!(
-            w.on_plan(ContentId(9), &plan(5, PlanStatus::Solved)).unwrap().code,
-            exit::OK
-        );
+        assert_eq!(w.on_plan(ContentId(9), &plan(5, PlanStatus::Solved)).unwrap().code, exit::OK);
         let mut w = OnceWatch::new(ContentId(5), LastStage::Plan);
-        assert_eq!(
-            w.on_plan(ContentId(9), &plan(5, PlanStatus::Partial)).unwrap().code,
-            exit::FAILED
-        );
+        assert_eq!(w.on_plan(ContentId(9), &plan(5, PlanStatus::Partial)).unwrap().code, exit::FAILED);
     }
 
     #[test]

@@ -31,9 +31,7 @@ pub fn report(command: ControlCommand, replies: &[ControlReply], table: Option<&
         }
     }
     let code = if replies.is_empty() && table.is_none() {
-        lines.push(format!(
-            "no cell is running (nobody answered `{command}`, and there is no supervisor)"
-        ));
+        lines.push(format!("no cell is running (nobody answered `{command}`, and there is no supervisor)"));
         exit::NOT_RUNNING
     } else if replies.iter().any(|r| r.outcome == ControlOutcome::Done) {
         exit::OK
@@ -66,21 +64,14 @@ mod tests {
             last_exit: None,
             last_error: err.into(),
         };
-        let table = ProcessTable {
-            processes: vec![
-                status("perception", true, ""),
-                status("planner", false, "not built yet"),
-            ],
-        };
+        let table =
+            ProcessTable { processes: vec![status("perception", true, ""), status("planner", false, "not built yet")] };
         let (text, code) = report(ControlCommand::Pause, &replies, Some(&table));
         assert_eq!(code, exit::FAILED);
         assert!(text.contains("perception: not handled: no build to pause"), "{text}");
         assert!(text.contains("planner: not running (not built yet)"), "{text}");
         assert_eq!(report(ControlCommand::Stop, &[], None).1, exit::NOT_RUNNING);
-        let done = vec![ControlReply {
-            outcome: ControlOutcome::Done,
-            ..replies[0].clone()
-        }];
+        let done = vec![ControlReply { outcome: ControlOutcome::Done, ..replies[0].clone() }];
         assert_eq!(report(ControlCommand::Pause, &done, None).1, exit::OK);
     }
 }

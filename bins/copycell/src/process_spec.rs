@@ -22,11 +22,7 @@ pub struct ProcessSpec {
 /// The processes of a cell with `backend`, in start order (stopped in reverse, so the
 /// robot side goes last and the executive can still stop the arm).
 pub fn cell_processes(backend: Backend) -> Vec<ProcessSpec> {
-    let p = |name, binary, arrives_with| ProcessSpec {
-        name,
-        binary,
-        arrives_with,
-    };
+    let p = |name, binary, arrives_with| ProcessSpec { name, binary, arrives_with };
     let mut specs = vec![
         p("perception", "perception", "issue 2"),
         p("planner", "planner", "issue 3"),
@@ -45,10 +41,7 @@ pub fn cell_processes(backend: Backend) -> Vec<ProcessSpec> {
 
 /// The folder holding the cell's binaries: the one of the running executable.
 pub fn binary_dir() -> PathBuf {
-    std::env::current_exe()
-        .ok()
-        .and_then(|p| p.parent().map(Path::to_path_buf))
-        .unwrap_or_else(|| PathBuf::from("."))
+    std::env::current_exe().ok().and_then(|p| p.parent().map(Path::to_path_buf)).unwrap_or_else(|| PathBuf::from("."))
 }
 
 /// The binary of `spec` in `dir`, if it has been built.
@@ -66,9 +59,6 @@ mod tests {
         let names = |b| cell_processes(b).iter().map(|s| s.name).collect::<Vec<_>>();
         assert_eq!(names(Backend::Mock), ["perception", "planner", "motion", "mock-robot"]);
         assert_eq!(names(Backend::Ur), ["perception", "planner", "motion", "ur-bridge"]);
-        assert_eq!(
-            names(Backend::UrSim),
-            ["perception", "planner", "motion", "mock-ur", "ur-bridge"]
-        );
+        assert_eq!(names(Backend::UrSim), ["perception", "planner", "motion", "mock-ur", "ur-bridge"]);
     }
 }

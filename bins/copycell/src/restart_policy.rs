@@ -48,11 +48,7 @@ impl RestartTracker {
         if ran_for >= policy.stable_after {
             self.consecutive = 0;
         }
-        while self
-            .restarts
-            .front()
-            .is_some_and(|t| now.duration_since(*t) > policy.window)
-        {
+        while self.restarts.front().is_some_and(|t| now.duration_since(*t) > policy.window) {
             self.restarts.pop_front();
         }
         if self.restarts.len() as u32 >= policy.max_restarts {
@@ -96,12 +92,10 @@ mod tests {
         let mut t = RestartTracker::default();
         let now = Instant::now();
         let waits: Vec<_> = (0..5)
-            .map(
-                |i| match t.on_crash(&p, now + Duration::from_millis(i), Duration::from_millis(10)) {
-                    Decision::RestartAfter(d) => d.as_millis(),
-                    other => panic!("{other:?}"),
-                },
-            )
+            .map(|i| match t.on_crash(&p, now + Duration::from_millis(i), Duration::from_millis(10)) {
+                Decision::RestartAfter(d) => d.as_millis(),
+                other => panic!("{other:?}"),
+            })
             .collect();
         assert_eq!(waits, [100, 200, 400, 800, 1000]);
     }
@@ -112,20 +106,14 @@ mod tests {
         let mut t = RestartTracker::default();
         let now = Instant::now();
         for i in 0..5 {
-            assert!(matches!(
-                t.on_crash(&p, now + Duration::from_secs(i), Duration::ZERO),
-                Decision::RestartAfter(_)
-            ));
+            assert!(matches!(t.on_crash(&p, now + Duration::from_secs(i), Duration::ZERO), Decision::RestartAfter(_)));
         }
         assert!(
             matches!(t.on_crash(&p, now + Duration::from_secs(5), Duration::ZERO), Decision::GiveUp(r) if r.contains("6 times"))
         );
         // Long after, the window has emptied: restarts are allowed again.
         let mut t2 = t.clone();
-        assert!(matches!(
-            t2.on_crash(&p, now + Duration::from_secs(200), Duration::ZERO),
-            Decision::RestartAfter(_)
-        ));
+        assert!(matches!(t2.on_crash(&p, now + Duration::from_secs(200), Duration::ZERO), Decision::RestartAfter(_)));
     }
 
     #[test]
@@ -135,9 +123,6 @@ mod tests {
         let now = Instant::now();
         t.on_crash(&p, now, Duration::ZERO);
         t.on_crash(&p, now, Duration::ZERO);
-        assert_eq!(
-            t.on_crash(&p, now, Duration::from_secs(31)),
-            Decision::RestartAfter(Duration::from_millis(100))
-        );
+        assert_eq!(t.on_crash(&p, now, Duration::from_secs(31)), Decision::RestartAfter(Duration::from_millis(100)));
     }
 }

@@ -32,29 +32,19 @@ pub enum SceneInputError {
 /// Reads or converts `path` (a scene file, a folder with `scene.json`, or a scene folder of
 /// detections) and writes the scene into the inbox, atomically.
 pub fn prepare(path: &Path, config: &CellConfig, bin_dir: &Path) -> Result<PreparedScene, SceneInputError> {
-    let scene_json = if path.is_dir() {
-        path.join("scene.json")
-    } else {
-        path.to_path_buf()
-    };
+    let scene_json = if path.is_dir() { path.join("scene.json") } else { path.to_path_buf() };
     let scene = if scene_json.is_file() {
         read_scene(&scene_json).map_err(|e| SceneInputError::Bad(e.to_string()))?
     } else if path.is_dir() {
         convert_folder(path, config, bin_dir)?
     } else {
-        return Err(SceneInputError::Bad(format!(
-            "{}: no such scene file or folder",
-            path.display()
-        )));
+        return Err(SceneInputError::Bad(format!("{}: no such scene file or folder", path.display())));
     };
     let file_name = format!("{}-{}.json", scene.name, scene.id());
     let inbox = config.inbox_dir();
-    write_atomic(
-        &inbox.join(format!(".{file_name}.tmp")),
-        scene.to_json_string().as_bytes(),
-    )
-    .and_then(|_| std::fs::rename(inbox.join(format!(".{file_name}.tmp")), inbox.join(&file_name)))
-    .map_err(|e| SceneInputError::Failed(format!("{}: cannot write the scene: {e}", inbox.display())))?;
+    write_atomic(&inbox.join(format!(".{file_name}.tmp")), scene.to_json_string().as_bytes())
+        .and_then(|_| std::fs::rename(inbox.join(format!(".{file_name}.tmp")), inbox.join(&file_name)))
+        .map_err(|e| SceneInputError::Failed(format!("{}: cannot write the scene: {e}", inbox.display())))?;
     Ok(PreparedScene { scene, file_name })
 }
 
@@ -84,9 +74,7 @@ fn convert_folder(dir: &Path, config: &CellConfig, bin_dir: &Path) -> Result<Sce
         let p = dir.join(name);
         if p.is_file() { p } else { default.to_path_buf() }
     };
-    let out = config
-        .instance_dir()
-        .join(format!(".converted-{}.json", std::process::id()));
+    let out = config.instance_dir().join(format!(".converted-{}.json", std::process::id()));
     let name = dir
         .file_name()
         .and_then(|n| n.to_str())

@@ -65,19 +65,9 @@ struct Managed {
 /// Something that happened to a child, for the terminal and for `--once`.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub enum Event {
-    Started {
-        name: &'static str,
-        pid: u32,
-    },
-    Exited {
-        name: &'static str,
-        exit: ExitInfo,
-    },
-    GaveUp {
-        name: &'static str,
-        reason: String,
-        exit_code: Option<i32>,
-    },
+    Started { name: &'static str, pid: u32 },
+    Exited { name: &'static str, exit: ExitInfo },
+    GaveUp { name: &'static str, reason: String, exit_code: Option<i32> },
 }
 
 impl Managed {
@@ -85,11 +75,7 @@ impl Managed {
     fn give_up(&mut self, reason: String, exit_code: Option<i32>) -> Event {
         self.state = State::GivenUp;
         self.last_error = reason.clone();
-        Event::GaveUp {
-            name: self.spec.name,
-            reason,
-            exit_code,
-        }
+        Event::GaveUp { name: self.spec.name, reason, exit_code }
     }
 }
 
@@ -120,11 +106,7 @@ impl Supervisor {
                     String::new()
                 };
                 Managed {
-                    state: if binary.is_some() {
-                        State::Waiting { at: Instant::now() }
-                    } else {
-                        State::NotBuilt
-                    },
+                    state: if binary.is_some() { State::Waiting { at: Instant::now() } } else { State::NotBuilt },
                     spec,
                     binary,
                     tracker: RestartTracker::default(),
@@ -138,12 +120,7 @@ impl Supervisor {
                 }
             })
             .collect();
-        Supervisor {
-            procs,
-            policy,
-            launch,
-            changed: true,
-        }
+        Supervisor { procs, policy, launch, changed: true }
     }
 
     /// The names of processes that are not built, with the reason.
@@ -170,10 +147,7 @@ impl Supervisor {
                     Ok(Some(status)) => {
                         let exit = exit_info(status);
                         let ran_for = now.duration_since(*since);
-                        events.push(Event::Exited {
-                            name: p.spec.name,
-                            exit,
-                        });
+                        events.push(Event::Exited { name: p.spec.name, exit });
                         p.last_exit = Some(exit);
                         p.pid = None;
                         self.changed = true;
@@ -276,10 +250,7 @@ impl Supervisor {
         }
         p.pid = Some(pid);
         p.started_unix_ms = unix_ms();
-        p.state = State::Running {
-            child,
-            since: Instant::now(),
-        };
+        p.state = State::Running { child, since: Instant::now() };
         Ok(pid)
     }
 
@@ -339,10 +310,7 @@ impl Drop for Supervisor {
 
 fn stop_child(name: &str, child: &mut Child, stop_grace: Duration, term_grace: Duration) -> Option<ExitInfo> {
     let pid = child.id() as libc::pid_t;
-    for (signal, grace, label) in [
-        (libc::SIGINT, stop_grace, "SIGINT"),
-        (libc::SIGTERM, term_grace, "SIGTERM"),
-    ] {
+    for (signal, grace, label) in [(libc::SIGINT, stop_grace, "SIGINT"), (libc::SIGTERM, term_grace, "SIGTERM")] {
         if let Ok(Some(status)) = child.try_wait() {
             return Some(exit_info(status));
         }
@@ -364,15 +332,9 @@ fn stop_child(name: &str, child: &mut Child, stop_grace: Duration, term_grace: D
 }
 
 fn exit_info(status: ExitStatus) -> ExitInfo {
-    ExitInfo {
-        code: status.code(),
-        signal: status.signal(),
-    }
+    ExitInfo { code: status.code(), signal: status.signal() }
 }
 
 fn unix_ms() -> u64 {
-    SystemTime::now()
-        .duration_since(UNIX_EPOCH)
-        .map(|d| d.as_millis() as u64)
-        .unwrap_or(0)
+    SystemTime::now().duration_since(UNIX_EPOCH).map(|d| d.as_millis() as u64).unwrap_or(0)
 }

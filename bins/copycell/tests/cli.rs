@@ -23,23 +23,13 @@ fn help_lists_every_subcommand() {
 fn a_bad_configuration_exits_2_naming_file_and_key() {
     let cell = TestCell::new();
     let broken = cell.dir.join("broken.toml");
-    let text = std::fs::read_to_string(&cell.config_path)
-        .unwrap()
-        .replace("[cell]", "[cell]\ncolour = \"blue\"");
+    let text = std::fs::read_to_string(&cell.config_path).unwrap().replace("[cell]", "[cell]\ncolour = \"blue\"");
     std::fs::write(&broken, text).unwrap();
     let out = copycell().arg("up").arg("--config").arg(&broken).output().unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{err}");
-    assert!(
-        err.contains("broken.toml") && err.contains("cell.colour") && err.contains("unknown field"),
-        "{err}"
-    );
-    let out = copycell()
-        .arg("up")
-        .arg("--config")
-        .arg(cell.dir.join("missing.toml"))
-        .output()
-        .unwrap();
+    assert!(err.contains("broken.toml") && err.contains("cell.colour") && err.contains("unknown field"), "{err}");
+    let out = copycell().arg("up").arg("--config").arg(cell.dir.join("missing.toml")).output().unwrap();
     assert_eq!(out.status.code(), Some(2));
 }
 

@@ -44,11 +44,7 @@ pub fn parse(text: &str) -> Result<Vec<BopEstimate>, InputError> {
                 return Err(InputError::line(
                     line,
                     None,
-                    format!(
-                        "unexpected header or text `{}`; the BOP header is `{}`",
-                        short(raw),
-                        HEADER.join(",")
-                    ),
+                    format!("unexpected header or text `{}`; the BOP header is `{}`", short(raw), HEADER.join(",")),
                 ));
             }
             continue;
@@ -86,54 +82,32 @@ fn parse_line(line: usize, fields: &[&str]) -> Result<BopEstimate, InputError> {
         return Err(InputError::line(
             line,
             None,
-            format!(
-                "the line is truncated: {} of the {} fields {}",
-                fields.len(),
-                HEADER.len(),
-                HEADER.join(",")
-            ),
+            format!("the line is truncated: {} of the {} fields {}", fields.len(), HEADER.len(), HEADER.join(",")),
         ));
     }
     if fields.len() > HEADER.len() {
         return Err(InputError::line(
             line,
             None,
-            format!(
-                "{} fields, expected {} ({})",
-                fields.len(),
-                HEADER.len(),
-                HEADER.join(",")
-            ),
+            format!("{} fields, expected {} ({})", fields.len(), HEADER.len(), HEADER.join(",")),
         ));
     }
     let int = |i: usize| -> Result<u64, InputError> {
         fields[i].parse::<u64>().map_err(|_| {
-            InputError::line(
-                line,
-                Some(HEADER[i]),
-                format!("`{}` is not a whole number ≥ 0", short(fields[i])),
-            )
+            InputError::line(line, Some(HEADER[i]), format!("`{}` is not a whole number ≥ 0", short(fields[i])))
         })
     };
     let numbers = |i: usize, count: usize| -> Result<Vec<f64>, InputError> {
         let values: Vec<&str> = fields[i].split_whitespace().collect();
         if values.len() != count {
-            return Err(InputError::line(
-                line,
-                Some(HEADER[i]),
-                format!("{} numbers, expected {count}", values.len()),
-            ));
+            return Err(InputError::line(line, Some(HEADER[i]), format!("{} numbers, expected {count}", values.len())));
         }
         values
             .iter()
             .map(|v| match v.parse::<f64>() {
                 Ok(x) if x.is_finite() => Ok(x),
                 Ok(x) => Err(InputError::line(line, Some(HEADER[i]), format!("{x} is not finite"))),
-                Err(_) => Err(InputError::line(
-                    line,
-                    Some(HEADER[i]),
-                    format!("`{}` is not a number", short(v)),
-                )),
+                Err(_) => Err(InputError::line(line, Some(HEADER[i]), format!("`{}` is not a number", short(v)))),
             })
             .collect()
     };
@@ -142,11 +116,7 @@ fn parse_line(line: usize, fields: &[&str]) -> Result<BopEstimate, InputError> {
         u32::try_from(obj_id).map_err(|_| InputError::line(line, Some("obj_id"), format!("{obj_id} is too large")))?;
     let score = numbers(3, 1)?[0];
     if score < 0.0 {
-        return Err(InputError::line(
-            line,
-            Some("score"),
-            format!("{score} is negative; scores lie in [0, 1]"),
-        ));
+        return Err(InputError::line(line, Some("score"), format!("{score} is negative; scores lie in [0, 1]")));
     }
     let r = numbers(4, 9)?;
     let t = numbers(5, 3)?;
@@ -187,25 +157,10 @@ mod tests {
             ("  \n\n", None, None, "empty"),
             ("1,1,4,0.97,1 0 0 0 1 0 0 0 1,-50", Some(1), None, "truncated"),
             ("1,1,4,0.97,1 0 0 0 1 0 0 0 1,1 2 3,-1,extra", Some(1), None, "8 fields"),
-            (
-                "1,1,4,-0.2,1 0 0 0 1 0 0 0 1,1 2 3,-1",
-                Some(1),
-                Some("score"),
-                "negative",
-            ),
+            ("1,1,4,-0.2,1 0 0 0 1 0 0 0 1,1 2 3,-1", Some(1), Some("score"), "negative"),
             ("1,1,4,0.9,1 0 0 0 1 0 0 0,1 2 3,-1", Some(1), Some("R"), "8 numbers"),
-            (
-                "1,1,4,0.9,1 0 0 0 1 0 0 0 1,1 2 NaN,-1",
-                Some(1),
-                Some("t"),
-                "not finite",
-            ),
-            (
-                "1,1,x,0.9,1 0 0 0 1 0 0 0 1,1 2 3,-1",
-                Some(1),
-                Some("obj_id"),
-                "whole number",
-            ),
+            ("1,1,4,0.9,1 0 0 0 1 0 0 0 1,1 2 NaN,-1", Some(1), Some("t"), "not finite"),
+            ("1,1,x,0.9,1 0 0 0 1 0 0 0 1,1 2 3,-1", Some(1), Some("obj_id"), "whole number"),
             (
                 "1,1,4,0.9,1 0 0 0 1 0 0 0 1,1 2 3,-1\n1,2,4,0.9,1 0 0 0 1 0 0 0 1,1 2 3,-1",
                 Some(2),

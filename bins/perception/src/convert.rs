@@ -30,35 +30,17 @@ pub fn convert(
     settings: &IngestSettings,
     max_bytes: u64,
 ) -> Result<Scene, FileError> {
-    let target_camera = files
-        .target_camera
-        .as_deref()
-        .map(|p| read_camera(p, max_bytes))
-        .transpose()?;
-    let layout_camera = files
-        .layout_camera
-        .as_deref()
-        .map(|p| read_camera(p, max_bytes))
-        .transpose()?;
+    let target_camera = files.target_camera.as_deref().map(|p| read_camera(p, max_bytes)).transpose()?;
+    let layout_camera = files.layout_camera.as_deref().map(|p| read_camera(p, max_bytes)).transpose()?;
     let target_file = read_estimates(&files.target, max_bytes)?;
     let layout_file = read_estimates(&files.layout, max_bytes)?;
 
-    let target = ingest::world_estimates(
-        &target_file,
-        target_camera.as_ref(),
-        library,
-        settings.threshold,
-        Role::Target,
-    )
-    .map_err(|e| e.in_file(&files.target))?;
-    let layout = ingest::world_estimates(
-        &layout_file,
-        layout_camera.as_ref(),
-        library,
-        settings.threshold,
-        Role::Layout,
-    )
-    .map_err(|e| e.in_file(&files.layout))?;
+    let target =
+        ingest::world_estimates(&target_file, target_camera.as_ref(), library, settings.threshold, Role::Target)
+            .map_err(|e| e.in_file(&files.target))?;
+    let layout =
+        ingest::world_estimates(&layout_file, layout_camera.as_ref(), library, settings.threshold, Role::Layout)
+            .map_err(|e| e.in_file(&files.layout))?;
     let layout = ingest::layout(&layout).map_err(|e| e.in_file(&files.layout))?;
     // A target given as a scene keeps that scene's camera unless one is given.
     let camera = target_camera.or_else(|| match &target_file {
@@ -71,11 +53,7 @@ pub fn convert(
 
 /// A scene-level error (empty layout, …) belongs to the file that caused it.
 fn scene_error(e: InputError, files: &SceneFiles) -> FileError {
-    let path = if e.field.as_deref().is_some_and(|f| f.starts_with("target")) {
-        &files.target
-    } else {
-        &files.layout
-    };
+    let path = if e.field.as_deref().is_some_and(|f| f.starts_with("target")) { &files.target } else { &files.layout };
     e.in_file(path)
 }
 
@@ -120,12 +98,7 @@ mod tests {
     }
 
     fn settings() -> IngestSettings {
-        IngestSettings {
-            threshold: 0.95,
-            table_z: 0.0,
-            epsilon_m: 0.01,
-            name: "demo".into(),
-        }
+        IngestSettings { threshold: 0.95, table_z: 0.0, epsilon_m: 0.01, name: "demo".into() }
     }
 
     /// The hand-made demo converts into the poses of its ground truth (within its noise).
@@ -133,9 +106,7 @@ mod tests {
     fn the_demo_matches_its_ground_truth() {
         let dir = config_dir().join("demo");
         let library = load_library(&config_dir().join("objects.toml"), 700.0, 1 << 20).unwrap();
-        let files = scene_folder_files(&dir, Path::new("/none"), Path::new("/none"))
-            .unwrap()
-            .unwrap();
+        let files = scene_folder_files(&dir, Path::new("/none"), Path::new("/none")).unwrap().unwrap();
         let scene = convert(&files, &library, &settings(), 1 << 20).unwrap();
         let truth: serde_json::Value =
             serde_json::from_str(&std::fs::read_to_string(dir.join("truth.json")).unwrap()).unwrap();
@@ -143,17 +114,9 @@ mod tests {
             let p = &v["pose"]["position"];
             nalgebra::Vector3::new(p[0].as_f64().unwrap(), p[1].as_f64().unwrap(), p[2].as_f64().unwrap())
         };
-        let truth_target: Vec<_> = truth["target"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .filter(|t| t["detected"].as_bool().unwrap())
-            .collect();
-        assert_eq!(
-            scene.target.len(),
-            truth_target.len(),
-            "the low-score false positive is filtered"
-        );
+        let truth_target: Vec<_> =
+            truth["target"].as_array().unwrap().iter().filter(|t| t["detected"].as_bool().unwrap()).collect();
+        assert_eq!(scene.target.len(), truth_target.len(), "the low-score false positive is filtered");
         for (d, t) in scene.target.iter().zip(&truth_target) {
             assert_eq!(d.type_name, t["type"].as_str().unwrap());
             assert!(

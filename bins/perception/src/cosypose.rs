@@ -45,12 +45,7 @@ pub fn parse(text: &str) -> Result<Vec<CosyEstimate>, InputError> {
             }
             let t_camera_object =
                 to_quaternion_form(&isometry_from_rows(&o.two).map_err(|r| InputError::field(at("TWO"), r))?);
-            Ok(CosyEstimate {
-                index,
-                label: o.label,
-                score,
-                t_camera_object,
-            })
+            Ok(CosyEstimate { index, label: o.label, score, t_camera_object })
         })
         .collect()
 }

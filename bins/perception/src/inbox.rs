@@ -31,13 +31,7 @@ impl Inbox {
         for d in [&dir, &accepted, &rejected] {
             std::fs::create_dir_all(d)?;
         }
-        Ok(Inbox {
-            dir,
-            accepted,
-            rejected,
-            settle,
-            seen: HashMap::new(),
-        })
+        Ok(Inbox { dir, accepted, rejected, settle, seen: HashMap::new() })
     }
 
     pub fn dir(&self) -> &Path {
@@ -106,20 +100,12 @@ fn is_candidate(path: &Path) -> bool {
 fn signature(path: &Path) -> Option<Signature> {
     let meta = std::fs::metadata(path).ok()?;
     if meta.is_file() {
-        return Some(Signature {
-            bytes: meta.len(),
-            files: 1,
-            modified: meta.modified().ok(),
-        });
+        return Some(Signature { bytes: meta.len(), files: 1, modified: meta.modified().ok() });
     }
     if !meta.is_dir() {
         return None;
     }
-    let mut sig = Signature {
-        bytes: 0,
-        files: 0,
-        modified: meta.modified().ok(),
-    };
+    let mut sig = Signature { bytes: 0, files: 0, modified: meta.modified().ok() };
     for entry in std::fs::read_dir(path).ok()?.flatten() {
         let m = entry.metadata().ok()?;
         sig.bytes += m.len();
@@ -161,22 +147,15 @@ mod tests {
     #[test]
     fn takes_only_settled_complete_entries() {
         let root = temp();
-        let mut inbox = Inbox::new(
-            root.join("inbox"),
-            root.join("accepted"),
-            root.join("rejected"),
-            Duration::from_millis(100),
-        )
-        .unwrap();
+        let mut inbox =
+            Inbox::new(root.join("inbox"), root.join("accepted"), root.join("rejected"), Duration::from_millis(100))
+                .unwrap();
         let t0 = Instant::now();
         std::fs::write(inbox.dir().join("a.json"), "{}").unwrap();
         std::fs::write(inbox.dir().join(".hidden.json"), "{}").unwrap();
         std::fs::write(inbox.dir().join("b.json.tmp"), "{}").unwrap();
         assert!(inbox.ready(t0).is_empty(), "first sight only starts the clock");
-        assert!(
-            inbox.ready(t0 + Duration::from_millis(50)).is_empty(),
-            "not settled yet"
-        );
+        assert!(inbox.ready(t0 + Duration::from_millis(50)).is_empty(), "not settled yet");
         let ready = inbox.ready(t0 + Duration::from_millis(150));
         assert_eq!(ready, vec![inbox.dir().join("a.json")]);
 
@@ -184,29 +163,16 @@ mod tests {
         std::fs::write(inbox.dir().join("c.csv"), "1").unwrap();
         inbox.ready(t0 + Duration::from_millis(200));
         std::fs::write(inbox.dir().join("c.csv"), "12").unwrap();
-        assert!(
-            !inbox
-                .ready(t0 + Duration::from_millis(400))
-                .contains(&inbox.dir().join("c.csv"))
-        );
-        assert!(
-            inbox
-                .ready(t0 + Duration::from_millis(600))
-                .contains(&inbox.dir().join("c.csv"))
-        );
+        assert!(!inbox.ready(t0 + Duration::from_millis(400)).contains(&inbox.dir().join("c.csv")));
+        assert!(inbox.ready(t0 + Duration::from_millis(600)).contains(&inbox.dir().join("c.csv")));
         std::fs::remove_dir_all(root).unwrap();
     }
 
     #[test]
     fn rejects_with_an_error_file_and_never_overwrites() {
         let root = temp();
-        let mut inbox = Inbox::new(
-            root.join("inbox"),
-            root.join("accepted"),
-            root.join("rejected"),
-            Duration::ZERO,
-        )
-        .unwrap();
+        let mut inbox =
+            Inbox::new(root.join("inbox"), root.join("accepted"), root.join("rejected"), Duration::ZERO).unwrap();
         for round in 0..2 {
             let f = inbox.dir().join("bad.csv");
             std::fs::write(&f, format!("garbage {round}")).unwrap();

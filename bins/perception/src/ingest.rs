@@ -6,7 +6,7 @@
 //! `obj_id` is only an error on an estimate that would have been used.
 
 use copycell_model::pose::rotation_from_matrix;
-use copycell_model::{Camera, Detection, InputError, LayoutPrimitive, Library, Pose, Scene};
+use copycell_model::{Camera, Detection, InputError, LayoutPrimitive, Library, Name, Pose, Scene};
 use nalgebra::{Isometry3, Translation3};
 
 use crate::input_file::EstimateFile;
@@ -42,10 +42,10 @@ impl Role {
 pub struct WorldEstimate {
     /// Where it came from (`line 4`, `objects[2]`, `[3]`), for messages.
     pub origin: String,
-    pub type_name: String,
+    pub type_name: Name,
     pub score: f64,
     pub pose: Pose,
-    pub id: Option<String>,
+    pub id: Option<Name>,
 }
 
 /// One estimate as read, before the score filter and the type lookup.
@@ -58,7 +58,7 @@ struct Raw<'a> {
     /// the box centre already.
     pose: Isometry3<f64>,
     model_frame: bool,
-    id: Option<String>,
+    id: Option<Name>,
 }
 
 enum At {
@@ -119,10 +119,7 @@ pub fn world_estimates(
             objects
                 .iter()
                 .map(|o| Raw {
-                    at: At::Entry {
-                        entry: format!("objects[{}]", o.index),
-                        field: "label",
-                    },
+                    at: At::Entry { entry: format!("objects[{}]", o.index), field: "label" },
                     label: Label::Name(&o.label),
                     score: o.score,
                     pose: camera.to_world(&o.t_camera_object),
@@ -134,15 +131,12 @@ pub fn world_estimates(
         EstimateFile::LayoutEntries(entries) => entries
             .iter()
             .map(|e| Raw {
-                at: At::Entry {
-                    entry: format!("[{}]", e.index),
-                    field: "type",
-                },
+                at: At::Entry { entry: format!("[{}]", e.index), field: "type" },
                 label: Label::Name(&e.type_label),
                 score: e.score,
                 pose: e.pose.0,
                 model_frame: false,
-                id: e.id.clone(),
+                id: e.id,
             })
             .collect(),
         EstimateFile::Scene(scene) => match role {
@@ -151,10 +145,7 @@ pub fn world_estimates(
                 .iter()
                 .enumerate()
                 .map(|(i, d)| Raw {
-                    at: At::Entry {
-                        entry: format!("target[{i}]"),
-                        field: "type",
-                    },
+                    at: At::Entry { entry: format!("target[{i}]"), field: "type" },
                     label: Label::Name(&d.type_name),
                     score: d.score,
                     pose: d.pose.0,
@@ -168,15 +159,12 @@ pub fn world_estimates(
                 .iter()
                 .enumerate()
                 .map(|(i, p)| Raw {
-                    at: At::Entry {
-                        entry: format!("layout[{i}]"),
-                        field: "type",
-                    },
+                    at: At::Entry { entry: format!("layout[{i}]"), field: "type" },
                     label: Label::Name(&p.type_name),
                     score: f64::INFINITY,
                     pose: p.pose.0,
                     model_frame: false,
-                    id: Some(p.id.clone()),
+                    id: Some(p.id),
                 })
                 .collect(),
         },
@@ -199,17 +187,13 @@ pub fn world_estimates(
                 At::Entry { entry, field } => InputError::field(format!("{entry}.{field}"), reason),
             }
         })?;
-        let pose = if r.model_frame {
-            r.pose * Translation3::from(t.model_center)
-        } else {
-            r.pose
-        };
+        let pose = if r.model_frame { r.pose * Translation3::from(t.model_center) } else { r.pose };
         kept.push(WorldEstimate {
             origin: match &r.at {
                 At::Line(line) => format!("line {line}"),
                 At::Entry { entry, .. } => entry.clone(),
             },
-            type_name: t.name.clone(),
+            type_name: t.name,
             score: r.score.min(1.0),
             pose: Pose(pose),
             id: r.id,
@@ -224,7 +208,7 @@ fn known_ids(library: &Library) -> String {
         .iter()
         .map(|t| match t.bop_obj_id {
             Some(id) => format!("{id} = {}", t.name),
-            None => t.name.clone(),
+            None => t.name.to_string(),
         })
         .collect();
     format!("known: {}", known.join(", "))
@@ -259,32 +243,24 @@ pub fn merge_duplicates(estimates: Vec<WorldEstimate>, library: &Library) -> Vec
 
 /// Target detections, in file order.
 pub fn detections(estimates: &[WorldEstimate]) -> Vec<Detection> {
-    estimates
-        .iter()
-        .map(|e| Detection {
-            type_name: e.type_name.clone(),
-            score: e.score,
-            pose: e.pose,
-        })
-        .collect()
+    estimates.iter().map(|e| Detection { type_name: e.type_name, score: e.score, pose: e.pose }).collect()
 }
 
 /// Layout primitives with stable ids: the file's ids, else `L0`, `L1`, … in file order.
 pub fn layout(estimates: &[WorldEstimate]) -> Result<Vec<LayoutPrimitive>, InputError> {
     let mut out: Vec<LayoutPrimitive> = Vec::with_capacity(estimates.len());
     for (i, e) in estimates.iter().enumerate() {
-        let id = e.id.clone().unwrap_or_else(|| format!("L{i}"));
+        let id = match e.id {
+            Some(id) => id,
+            None => Name::new(&format!("L{i}")).map_err(|r| InputError::field(format!("{}.id", e.origin), r))?,
+        };
         if let Some(prev) = out.iter().position(|p| p.id == id) {
             return Err(InputError::field(
                 format!("{}.id", e.origin),
                 format!("layout id `{id}` is used twice (also by {})", estimates[prev].origin),
             ));
         }
-        out.push(LayoutPrimitive {
-            id,
-            type_name: e.type_name.clone(),
-            pose: e.pose,
-        });
+        out.push(LayoutPrimitive { id, type_name: e.type_name, pose: e.pose });
     }
     Ok(out)
 }
@@ -327,7 +303,7 @@ mod tests {
                 model_center: None,
             },
             LibraryEntryJson {
-                type_name: "cube".into(),
+                type_name: "cube".parse().unwrap(),
                 size: [0.04, 0.04, 0.04],
                 mass_kg: 0.04,
                 bop_obj_id: Some(3),
@@ -362,22 +338,11 @@ mod tests {
     fn transforms_into_the_world_frame() {
         // 985 mm below the camera = 15 mm above the table; model frame = box centre.
         let e = estimates(&format!("1,1,7,0.99,{DOWN},100 -200 985,-1"), 0.95).unwrap();
-        assert!(
-            (e[0].pose.position() - Vector3::new(0.1, 0.2, 0.015)).norm() < 1e-12,
-            "{:?}",
-            e[0].pose
-        );
-        assert!(
-            e[0].pose.rotation().angle() < 1e-9,
-            "camera-down · model-down = upright"
-        );
+        assert!((e[0].pose.position() - Vector3::new(0.1, 0.2, 0.015)).norm() < 1e-12, "{:?}", e[0].pose);
+        assert!(e[0].pose.rotation().angle() < 1e-9, "camera-down · model-down = upright");
         // The cube's model origin sits 2 cm below its box centre.
         let e = estimates(&format!("1,1,3,0.99,{DOWN},0 0 1000,-1"), 0.95).unwrap();
-        assert!(
-            (e[0].pose.position() - Vector3::new(0.0, 0.0, 0.02)).norm() < 1e-12,
-            "{:?}",
-            e[0].pose
-        );
+        assert!((e[0].pose.position() - Vector3::new(0.0, 0.0, 0.02)).norm() < 1e-12, "{:?}", e[0].pose);
     }
 
     #[test]
@@ -386,11 +351,7 @@ mod tests {
             "1,1,7,0.99,{DOWN},0 0 985,-1\n1,1,7,0.5,{DOWN},300 0 985,-1\n1,1,99,0.2,{DOWN},0 0 985,-1\n1,1,7,0.95,{DOWN},-300 0 985,-1\n"
         );
         let e = estimates(&csv, 0.95).unwrap();
-        assert_eq!(
-            e.len(),
-            2,
-            "below-threshold estimates (even of unknown ids) are dropped"
-        );
+        assert_eq!(e.len(), 2, "below-threshold estimates (even of unknown ids) are dropped");
         assert_eq!(e[1].origin, "line 4", "file order is kept");
         let err = estimates(&format!("1,1,99,0.99,{DOWN},0 0 985,-1"), 0.95).unwrap_err();
         assert_eq!((err.line, err.field.as_deref()), (Some(1), Some("obj_id")));
@@ -415,20 +376,17 @@ mod tests {
         let types: Vec<_> = e.iter().map(|e| e.type_name.as_str()).collect();
         assert_eq!(types, ["brick-80", "cube", "brick-80"]);
         assert_eq!(e[0].score, 0.99);
-        assert!(
-            (e[0].pose.position().x - 0.005).abs() < 1e-12,
-            "pose of the better estimate"
-        );
+        assert!((e[0].pose.position().x - 0.005).abs() < 1e-12, "pose of the better estimate");
     }
 
     #[test]
     fn layout_ids_are_stable_and_unique() {
         let est = |id: Option<&str>| WorldEstimate {
             origin: "[0]".into(),
-            type_name: "cube".into(),
+            type_name: "cube".parse().unwrap(),
             score: 1.0,
             pose: Pose::identity(),
-            id: id.map(str::to_owned),
+            id: id.map(|i| i.parse().unwrap()),
         };
         let l = layout(&[est(None), est(None)]).unwrap();
         assert_eq!((l[0].id.as_str(), l[1].id.as_str()), ("L0", "L1"));

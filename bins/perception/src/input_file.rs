@@ -8,7 +8,7 @@ use std::io::Read;
 use std::path::Path;
 
 use copycell_model::pose::PoseJson;
-use copycell_model::{FileError, InputError, Pose, Scene};
+use copycell_model::{FileError, InputError, Name, Pose, Scene};
 use serde::Deserialize;
 
 use crate::bop_csv::{self, BopEstimate};
@@ -42,7 +42,7 @@ impl EstimateFile {
 #[derive(Clone, Debug, PartialEq)]
 pub struct LayoutEntry {
     pub index: usize,
-    pub id: Option<String>,
+    pub id: Option<Name>,
     /// A library type name or a BOP label (`obj_000007`).
     pub type_label: String,
     pub score: f64,
@@ -82,9 +82,7 @@ pub fn read_text(path: &Path, max_bytes: u64) -> Result<String, FileError> {
 }
 
 fn too_big(len: u64, max: u64) -> InputError {
-    InputError::whole(format!(
-        "the file is {len} bytes, more than the {max} allowed (perception.max_input_bytes)"
-    ))
+    InputError::whole(format!("the file is {len} bytes, more than the {max} allowed (perception.max_input_bytes)"))
 }
 
 /// Reads and parses an estimate file.
@@ -123,9 +121,7 @@ pub fn parse_estimates(text: &str, path: &Path) -> Result<EstimateFile, InputErr
                 ))
             }
         }
-        _ => Err(InputError::whole(
-            "not JSON: a .json file must hold an object or an array",
-        )),
+        _ => Err(InputError::whole("not JSON: a .json file must hold an object or an array")),
     }
 }
 
@@ -138,18 +134,13 @@ fn layout_entries(text: &str) -> Result<Vec<LayoutEntry>, InputError> {
             let pose = Pose::from_json(&e.pose).map_err(|err| err.within(&format!("[{index}].pose")))?;
             let score = e.score.unwrap_or(1.0);
             if !score.is_finite() || score < 0.0 {
-                return Err(InputError::field(
-                    format!("[{index}].score"),
-                    format!("{score} must be a number ≥ 0"),
-                ));
+                return Err(InputError::field(format!("[{index}].score"), format!("{score} must be a number ≥ 0")));
             }
-            Ok(LayoutEntry {
-                index,
-                id: e.id,
-                type_label: e.type_label,
-                score,
-                pose,
-            })
+            let id =
+                e.id.as_deref()
+                    .map(|id| Name::new(id).map_err(|r| InputError::field(format!("[{index}].id"), r)))
+                    .transpose()?;
+            Ok(LayoutEntry { index, id, type_label: e.type_label, score, pose })
         })
         .collect()
 }
@@ -161,19 +152,10 @@ mod tests {
     #[test]
     fn recognises_formats() {
         let csv = "1,1,4,0.97,1 0 0 0 1 0 0 0 1,1 2 3,-1\n";
-        assert!(matches!(
-            parse_estimates(csv, Path::new("t.csv")).unwrap(),
-            EstimateFile::Bop(_)
-        ));
-        assert!(matches!(
-            parse_estimates(csv, Path::new("-")).unwrap(),
-            EstimateFile::Bop(_)
-        ));
+        assert!(matches!(parse_estimates(csv, Path::new("t.csv")).unwrap(), EstimateFile::Bop(_)));
+        assert!(matches!(parse_estimates(csv, Path::new("-")).unwrap(), EstimateFile::Bop(_)));
         let cosy = r#"{"objects": []}"#;
-        assert!(matches!(
-            parse_estimates(cosy, Path::new("p.json")).unwrap(),
-            EstimateFile::CosyPose(_)
-        ));
+        assert!(matches!(parse_estimates(cosy, Path::new("p.json")).unwrap(), EstimateFile::CosyPose(_)));
         let layout = r#"[{"type": "brick-80", "pose": {"position": [0.4, -0.3, 0.015], "quat_xyzw": [0, 0, 0, 1]}}]"#;
         match parse_estimates(layout, Path::new("layout.json")).unwrap() {
             EstimateFile::LayoutEntries(e) => assert_eq!((e[0].id.as_deref(), e[0].score), (None, 1.0)),

@@ -88,18 +88,13 @@ fn bop_models(models: &BTreeMap<String, BopModelInfo>, density_kg_m3: f64) -> Re
             .map_err(|_| InputError::field(key.clone(), "a models_info.json key must be an obj_id (a whole number)"))?;
         let size_mm = [m.size_x, m.size_y, m.size_z];
         if let Some(bad) = size_mm.iter().find(|v| !(v.is_finite() && **v > 0.0)) {
-            return Err(InputError::field(
-                format!("{key}.size"),
-                format!("{bad} mm must be greater than 0"),
-            ));
+            return Err(InputError::field(format!("{key}.size"), format!("{bad} mm must be greater than 0")));
         }
         let size = size_mm.map(|v| v / 1000.0);
         let center = match (m.min_x, m.min_y, m.min_z) {
-            (Some(x), Some(y), Some(z)) => Some([
-                (x + m.size_x / 2.0) / 1000.0,
-                (y + m.size_y / 2.0) / 1000.0,
-                (z + m.size_z / 2.0) / 1000.0,
-            ]),
+            (Some(x), Some(y), Some(z)) => {
+                Some([(x + m.size_x / 2.0) / 1000.0, (y + m.size_y / 2.0) / 1000.0, (z + m.size_z / 2.0) / 1000.0])
+            }
             _ => None,
         };
         entries.push((
@@ -146,10 +141,7 @@ mod tests {
         let t = lib.by_label("obj_000007").unwrap();
         assert!((t.size.x - 0.08).abs() < 1e-15);
         assert!((t.mass_kg - 1000.0 * 0.08 * 0.04 * 0.03).abs() < 1e-12);
-        assert!(
-            (t.model_center.z - 0.005).abs() < 1e-15,
-            "box centre sits 5 mm above the model origin"
-        );
+        assert!((t.model_center.z - 0.005).abs() < 1e-15, "box centre sits 5 mm above the model origin");
     }
 
     #[test]
@@ -168,18 +160,9 @@ mod tests {
         )
         .unwrap_err();
         assert_eq!(e.field.as_deref(), Some("object[0].size[1]"), "{e}");
-        let e = parse_library(
-            r#"{"x": {"size_x": 1, "size_y": 1, "size_z": 1}}"#,
-            Path::new("m.json"),
-            700.0,
-        )
-        .unwrap_err();
+        let e =
+            parse_library(r#"{"x": {"size_x": 1, "size_y": 1, "size_z": 1}}"#, Path::new("m.json"), 700.0).unwrap_err();
         assert_eq!(e.field.as_deref(), Some("x"));
-        assert!(
-            parse_library("   ", Path::new("m.json"), 700.0)
-                .unwrap_err()
-                .reason
-                .contains("empty")
-        );
+        assert!(parse_library("   ", Path::new("m.json"), 700.0).unwrap_err().reason.contains("empty"));
     }
 }

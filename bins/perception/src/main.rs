@@ -18,10 +18,7 @@ use copycell_transport::waitset::{CallbackProgression, WaitSetRunResult};
 use copycell_transport::{CellNode, IceoryxConfig, Publisher, SignalHandling, TransportError, iceoryx2_config};
 
 #[derive(Parser)]
-#[command(
-    name = "perception",
-    about = "Perception ingest: pose estimates to world-frame scenes"
-)]
+#[command(name = "perception", about = "Perception ingest: pose estimates to world-frame scenes")]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -105,12 +102,7 @@ fn main() -> ExitCode {
             if let Some(code) = check_settings(&settings) {
                 return code;
             }
-            let files = SceneFiles {
-                target,
-                target_camera,
-                layout,
-                layout_camera,
-            };
+            let files = SceneFiles { target, target_camera, layout, layout_camera };
             let scene = load_library(&library, defaults.density, defaults.max_bytes)
                 .and_then(|lib| convert(&files, &lib, &settings, defaults.max_bytes));
             match scene {
@@ -136,9 +128,7 @@ struct Defaults {
 
 /// `convert`'s defaults: from `--config`, else from `config/cell.toml` if it exists, else built in.
 fn defaults(config: Option<&Path>) -> Result<Defaults, ExitCode> {
-    let path = config
-        .map(Path::to_path_buf)
-        .or_else(|| Some(default_config_path()).filter(|p| p.is_file()));
+    let path = config.map(Path::to_path_buf).or_else(|| Some(default_config_path()).filter(|p| p.is_file()));
     Ok(match path {
         Some(path) => {
             let c = load_config(&path)?;
@@ -170,9 +160,7 @@ fn check_settings(s: &IngestSettings) -> Option<ExitCode> {
     } else if !(s.epsilon_m.is_finite() && s.epsilon_m > 0.0) {
         Some(format!("--epsilon {} must be greater than 0", s.epsilon_m))
     } else {
-        copycell_model::library::check_name(&s.name)
-            .err()
-            .map(|r| format!("--name {r}"))
+        copycell_model::library::check_name(&s.name).err().map(|r| format!("--name {r}"))
     };
     problem.map(|p| {
         eprintln!("error: {p}");
@@ -281,11 +269,7 @@ fn serve(app: &mut Perception, ice: &IceoryxConfig, poll: Duration) -> Result<()
 
 fn publish(scenes: &mut Publisher<SceneMsg>, scene: &Scene) {
     match scenes.publish(|m: &mut SceneMsg| m.fill(scene, scene.id())) {
-        Ok(reached) => tracing::info!(
-            "published scene `{}` ({}) to {reached} subscriber(s)",
-            scene.name,
-            scene.id()
-        ),
+        Ok(reached) => tracing::info!("published scene `{}` ({}) to {reached} subscriber(s)", scene.name, scene.id()),
         Err(e) => tracing::error!("cannot publish scene `{}`: {e}", scene.name),
     }
 }

@@ -95,10 +95,9 @@ impl Perception {
                             entry.display(),
                             dest.display()
                         ),
-                        Err(e) => tracing::error!(
-                            "{}: accepted but cannot be moved out of the inbox: {e}",
-                            entry.display()
-                        ),
+                        Err(e) => {
+                            tracing::error!("{}: accepted but cannot be moved out of the inbox: {e}", entry.display())
+                        }
                     }
                     scenes.push(scene);
                 }
@@ -160,10 +159,7 @@ impl Perception {
 
 /// Perception runs no build: it says so to every operator command.
 pub fn control_reply(command: ControlCommand) -> (ControlOutcome, String) {
-    (
-        ControlOutcome::NotHandled,
-        format!("perception ingests scenes and has no build to {command}"),
-    )
+    (ControlOutcome::NotHandled, format!("perception ingests scenes and has no build to {command}"))
 }
 
 /// Checks that the scene fits the `cell/scene` message (64 primitives, 64 detections, …).

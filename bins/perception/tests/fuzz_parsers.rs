@@ -66,9 +66,7 @@ fn documents() -> Vec<String> {
             epsilon_m: 0.01,
             name: "demo".into(),
         };
-        copycell_perception::convert::convert(&files, &lib, &settings, 1 << 20)
-            .unwrap()
-            .to_json_string()
+        copycell_perception::convert::convert(&files, &lib, &settings, 1 << 20).unwrap().to_json_string()
     };
     vec![
         repo_file("config/demo/target.csv"),

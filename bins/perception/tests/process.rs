@@ -14,29 +14,15 @@ const TIMEOUT: Duration = Duration::from_secs(20);
 
 fn start(cell: &mut TestCell) -> u32 {
     let mut cmd = cell.command("perception");
-    cmd.arg("run")
-        .arg("--config")
-        .arg(&cell.config_path)
-        .stderr(Stdio::null());
+    cmd.arg("run").arg("--config").arg(&cell.config_path).stderr(Stdio::null());
     cell.spawn(cmd)
 }
 
 fn demo_scene() -> String {
     let out = std::process::Command::new(cell_harness::binary("perception"))
         .current_dir(cell_harness::repo())
-        .args([
-            "convert",
-            "--library",
-            "config/objects.toml",
-            "--target",
-            "config/demo/target.csv",
-        ])
-        .args([
-            "--target-camera",
-            "config/demo/target-camera.json",
-            "--layout",
-            "config/demo/layout.csv",
-        ])
+        .args(["convert", "--library", "config/objects.toml", "--target", "config/demo/target.csv"])
+        .args(["--target-camera", "config/demo/target-camera.json", "--layout", "config/demo/layout.csv"])
         .args(["--layout-camera", "config/demo/layout-camera.json"])
         .output()
         .unwrap();
@@ -46,38 +32,26 @@ fn demo_scene() -> String {
 
 #[test]
 fn publishes_good_scenes_and_rejects_bad_files_without_stopping() {
-    let mut cell = TestCell::with(Tweaks {
-        perception: vec!["max_input_bytes = 1048576".into()],
-        ..Tweaks::default()
-    });
+    let mut cell = TestCell::with(Tweaks { perception: vec!["max_input_bytes = 1048576".into()], ..Tweaks::default() });
     let pid = start(&mut cell);
     let node = cell.node("test");
     let scenes = node.subscriber(&SCENE).unwrap();
 
     let demo = demo_scene();
     cell.drop_into_inbox("demo.json", demo.as_bytes());
-    let id = wait_for(TIMEOUT, "the demo scene", || {
-        scenes.receive().unwrap().map(|m| m.scene_id())
-    });
+    let id = wait_for(TIMEOUT, "the demo scene", || scenes.receive().unwrap().map(|m| m.scene_id()));
     assert_eq!(id, Scene::from_json_str(&demo).unwrap().id());
 
     let bad_folder = cell.dir.join("folder-scene");
     std::fs::create_dir_all(&bad_folder).unwrap();
     std::fs::write(bad_folder.join("target.csv"), "1,1,1,0.99,1 0 0 0 1 0 0 0 1,0 0 500\n").unwrap();
-    std::fs::write(
-        bad_folder.join("layout.csv"),
-        "1,2,1,0.99,1 0 0 0 1 0 0 0 1,0 0 700,-1\n",
-    )
-    .unwrap();
+    std::fs::write(bad_folder.join("layout.csv"), "1,2,1,0.99,1 0 0 0 1 0 0 0 1,0 0 700,-1\n").unwrap();
     std::fs::rename(&bad_folder, cell.config.inbox_dir().join("folder-scene")).unwrap();
     let huge = cell.config.inbox_dir().join(".huge.json.tmp");
-    std::fs::File::create(&huge)
-        .unwrap()
-        .set_len(100 * 1024 * 1024)
-        .unwrap();
+    std::fs::File::create(&huge).unwrap().set_len(100 * 1024 * 1024).unwrap();
     std::fs::rename(&huge, cell.config.inbox_dir().join("huge.json")).unwrap();
     let mut unknown = Scene::from_json_str(&demo).unwrap();
-    unknown.target[0].type_name = "cube-41".into();
+    unknown.target[0].type_name = "cube-41".parse().unwrap();
     let unknown = unknown.to_json_string();
     let bad: [(&str, &[u8], &str); 6] = [
         ("empty.json", b"", "empty"),
@@ -106,9 +80,7 @@ fn publishes_good_scenes_and_rejects_bad_files_without_stopping() {
     // Still working: a new good scene gets through.
     let other = demo.replace("\"name\": \"demo\"", "\"name\": \"again\"");
     cell.drop_into_inbox("again.json", other.as_bytes());
-    let again = wait_for(TIMEOUT, "the second scene", || {
-        scenes.receive().unwrap().map(|m| m.scene_id())
-    });
+    let again = wait_for(TIMEOUT, "the second scene", || scenes.receive().unwrap().map(|m| m.scene_id()));
     assert_ne!(again, id);
 }
 
@@ -120,10 +92,7 @@ fn a_restarted_perception_republishes_the_same_scene_id() {
     let scenes = node.subscriber(&SCENE).unwrap();
     cell.drop_into_inbox("demo.json", demo_scene().as_bytes());
     let (id, epoch) = wait_for(TIMEOUT, "the demo scene", || {
-        scenes
-            .receive()
-            .unwrap()
-            .map(|m| (m.scene_id(), m.header.sender_epoch_ns))
+        scenes.receive().unwrap().map(|m| (m.scene_id(), m.header.sender_epoch_ns))
     });
 
     unsafe { libc::kill(first as libc::pid_t, libc::SIGKILL) };
@@ -131,10 +100,7 @@ fn a_restarted_perception_republishes_the_same_scene_id() {
     child.wait().unwrap();
     start(&mut cell);
     let (again, again_epoch, restarted) = wait_for(TIMEOUT, "the scene again", || {
-        scenes
-            .receive()
-            .unwrap()
-            .map(|m| (m.scene_id(), m.header.sender_epoch_ns, m.sender_restarted))
+        scenes.receive().unwrap().map(|m| (m.scene_id(), m.header.sender_epoch_ns, m.sender_restarted))
     });
     assert_eq!(again, id, "same content, same id: nothing to replan");
     assert_ne!(again_epoch, epoch);
@@ -148,26 +114,10 @@ fn convert_exits_2_on_bad_input_and_names_the_file() {
     std::fs::create_dir_all(&dir).unwrap();
     let layout = repo.join("config/demo/layout.csv");
     let cases = [
-        (
-            "negative.csv",
-            "1,1,1,-0.5,1 0 0 0 1 0 0 0 1,0 0 500,-1\n",
-            "line 1, field `score`",
-        ),
-        (
-            "unknown.csv",
-            "1,1,42,0.99,1 0 0 0 1 0 0 0 1,0 0 500,-1\n",
-            "obj_id 42 is not in the library",
-        ),
-        (
-            "fields.csv",
-            "1,1,1,0.99,1 0 0 0 1 0 0 0 1,0 0 500,-1,7\n",
-            "8 fields, expected 7",
-        ),
-        (
-            "reflect.csv",
-            "1,1,1,0.99,1 0 0 0 1 0 0 0 -1,0 0 500,-1\n",
-            "reflection",
-        ),
+        ("negative.csv", "1,1,1,-0.5,1 0 0 0 1 0 0 0 1,0 0 500,-1\n", "line 1, field `score`"),
+        ("unknown.csv", "1,1,42,0.99,1 0 0 0 1 0 0 0 1,0 0 500,-1\n", "obj_id 42 is not in the library"),
+        ("fields.csv", "1,1,1,0.99,1 0 0 0 1 0 0 0 1,0 0 500,-1,7\n", "8 fields, expected 7"),
+        ("reflect.csv", "1,1,1,0.99,1 0 0 0 1 0 0 0 -1,0 0 500,-1\n", "reflection"),
     ];
     for (name, text, why) in cases {
         let path = dir.join(name);
@@ -208,9 +158,6 @@ fn convert_exits_2_on_bad_input_and_names_the_file() {
         .unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{err}");
-    assert!(
-        err.contains("layout.json") && err.contains("`a` is used twice"),
-        "{err}"
-    );
+    assert!(err.contains("layout.json") && err.contains("`a` is used twice"), "{err}");
     std::fs::remove_dir_all(dir).unwrap();
 }

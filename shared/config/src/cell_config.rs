@@ -29,11 +29,7 @@ pub struct Overrides {
 impl Overrides {
     pub fn from_env() -> Overrides {
         let var = |k: &str| std::env::var(k).ok().filter(|v| !v.is_empty());
-        Overrides {
-            prefix: var(PREFIX_ENV),
-            robot_backend: var(BACKEND_ENV),
-            robot_host: var(HOST_ENV),
-        }
+        Overrides { prefix: var(PREFIX_ENV), robot_backend: var(BACKEND_ENV), robot_host: var(HOST_ENV) }
     }
 }
 
@@ -115,9 +111,7 @@ pub struct BuildAreaSection {
 
 impl Default for BuildAreaSection {
     fn default() -> Self {
-        Self {
-            offset: [0.0, -0.30, 0.0],
-        }
+        Self { offset: [0.0, -0.30, 0.0] }
     }
 }
 
@@ -202,9 +196,7 @@ impl Backend {
     }
 
     pub fn parse(text: &str) -> Option<Backend> {
-        [Backend::Mock, Backend::Ur, Backend::UrSim]
-            .into_iter()
-            .find(|b| b.name() == text)
+        [Backend::Mock, Backend::Ur, Backend::UrSim].into_iter().find(|b| b.name() == text)
     }
 }
 
@@ -372,11 +364,7 @@ pub struct LogSection {
 
 impl Default for LogSection {
     fn default() -> Self {
-        Self {
-            max_bytes: 10 * 1024 * 1024,
-            keep: 3,
-            level: "info".into(),
-        }
+        Self { max_bytes: 10 * 1024 * 1024, keep: 3, level: "info".into() }
     }
 }
 
@@ -432,10 +420,7 @@ impl CellConfig {
             if p.is_file() {
                 Ok(())
             } else {
-                Err(InputError::field(
-                    key,
-                    format!("{} does not exist or is not a file", p.display()),
-                ))
+                Err(InputError::field(key, format!("{} does not exist or is not a file", p.display())))
             }
         };
         file("cell.iceoryx2_config", &self.cell.iceoryx2_config)?;
@@ -488,10 +473,7 @@ impl CellConfig {
         if s.max_backoff_ms < s.initial_backoff_ms {
             return Err(InputError::field(
                 "restart.max_backoff_ms",
-                format!(
-                    "{} is below restart.initial_backoff_ms ({})",
-                    s.max_backoff_ms, s.initial_backoff_ms
-                ),
+                format!("{} is below restart.initial_backoff_ms ({})", s.max_backoff_ms, s.initial_backoff_ms),
             ));
         }
         at_least("restart.window_s", s.window_s, 1)?;
@@ -539,17 +521,11 @@ impl JointLimits {
                 ));
             }
             if lo < -UR5_POSITION_LIMIT - 1e-9 || hi > UR5_POSITION_LIMIT + 1e-9 {
-                return Err(InputError::field(
-                    key("position_max_rad", i),
-                    "lies beyond the UR5's ±2π joint range",
-                ));
+                return Err(InputError::field(key("position_max_rad", i), "lies beyond the UR5's ±2π joint range"));
             }
             let v = positive(&key("velocity_rad_s", i), self.velocity_rad_s[i])?;
             if v > UR5_VELOCITY_LIMIT + 1e-9 {
-                return Err(InputError::field(
-                    key("velocity_rad_s", i),
-                    format!("{v} exceeds the UR5's π rad/s"),
-                ));
+                return Err(InputError::field(key("velocity_rad_s", i), format!("{v} exceeds the UR5's π rad/s")));
             }
             let a = positive(&key("acceleration_rad_s2", i), self.acceleration_rad_s2[i])?;
             if a > UR5_ACCELERATION_LIMIT {
@@ -589,11 +565,7 @@ fn positive(key: &str, v: f64) -> Result<f64, InputError> {
 }
 
 fn at_least(key: &str, v: u64, min: u64) -> Result<u64, InputError> {
-    if v >= min {
-        Ok(v)
-    } else {
-        Err(InputError::field(key, format!("{v} is below the minimum of {min}")))
-    }
+    if v >= min { Ok(v) } else { Err(InputError::field(key, format!("{v} is below the minimum of {min}"))) }
 }
 
 #[cfg(test)]
@@ -633,11 +605,7 @@ layout_camera = "layout.json"
         assert_eq!(c.planner.max_rollouts, 20_000);
         assert!(c.perception.library.is_absolute() || c.perception.library.starts_with(folder()));
         assert!(c.instance_dir().ends_with("var/cc_unit_"));
-        assert!(
-            !c.instance_dir().to_string_lossy().contains(".."),
-            "{}",
-            c.instance_dir().display()
-        );
+        assert!(!c.instance_dir().to_string_lossy().contains(".."), "{}", c.instance_dir().display());
     }
 
     #[test]
@@ -662,16 +630,8 @@ layout_camera = "layout.json"
     fn errors_name_file_key_and_reason() {
         let cases = [
             (MINIMAL.replace("cc_unit_", "cc-unit"), "cell.prefix", "contains"),
-            (
-                format!("{MINIMAL}score_threshold = 1.5\n"),
-                "perception.score_threshold",
-                "[0, 1]",
-            ),
-            (
-                format!("{MINIMAL}[robot]\nbackend = \"real\"\n"),
-                "robot.backend",
-                "unknown variant",
-            ),
+            (format!("{MINIMAL}score_threshold = 1.5\n"), "perception.score_threshold", "[0, 1]"),
+            (format!("{MINIMAL}[robot]\nbackend = \"real\"\n"), "robot.backend", "unknown variant"),
             (
                 format!("{MINIMAL}[robot.joint_limits]\nvelocity_rad_s = [1, 1, 1, 1, 1, 4]\n"),
                 "robot.joint_limits.velocity_rad_s[5]",
@@ -682,16 +642,8 @@ layout_camera = "layout.json"
                 "restart.max_backoff_ms",
                 "below",
             ),
-            (
-                MINIMAL.replace("objects.toml", "missing.toml"),
-                "perception.library",
-                "does not exist",
-            ),
-            (
-                format!("{MINIMAL}[table]\nz = 0.0\nheight = 1\n"),
-                "table.height",
-                "unknown field `height`",
-            ),
+            (MINIMAL.replace("objects.toml", "missing.toml"), "perception.library", "does not exist"),
+            (format!("{MINIMAL}[table]\nz = 0.0\nheight = 1\n"), "table.height", "unknown field `height`"),
         ];
         for (text, key, reason) in cases {
             let e = load(&text).unwrap_err();

@@ -20,19 +20,11 @@ impl Prefix {
         if value.len() < 2 || value.len() > MAX_LEN {
             return Err(format!("`{value}` must be 2 to {MAX_LEN} characters long"));
         }
-        if let Some(c) = value
-            .chars()
-            .find(|c| !(c.is_ascii_lowercase() || c.is_ascii_digit() || *c == '_'))
-        {
-            return Err(format!(
-                "`{}` contains {c:?}; a prefix is [a-z0-9_]+ ending in `_`",
-                value.escape_debug()
-            ));
+        if let Some(c) = value.chars().find(|c| !(c.is_ascii_lowercase() || c.is_ascii_digit() || *c == '_')) {
+            return Err(format!("`{}` contains {c:?}; a prefix is [a-z0-9_]+ ending in `_`", value.escape_debug()));
         }
         if !value.ends_with('_') {
-            return Err(format!(
-                "`{value}` must end in `_`, so that no prefix is the start of another's files"
-            ));
+            return Err(format!("`{value}` must end in `_`, so that no prefix is the start of another's files"));
         }
         Ok(Prefix(value.to_owned()))
     }

@@ -48,11 +48,7 @@ impl RobotCommandMsg {
                 self.kind = KIND_JOINT_PATH;
                 self.knot_count = path.knots().len() as u32;
                 for (slot, k) in self.knots.iter_mut().zip(path.knots()) {
-                    *slot = KnotMsg {
-                        t: k.t,
-                        q: k.q.into(),
-                        qd: k.qd.into(),
-                    };
+                    *slot = KnotMsg { t: k.t, q: k.q.into(), qd: k.qd.into() };
                 }
             }
             CommandKind::Gripper { width_m, force_n } => {
@@ -71,11 +67,7 @@ impl RobotCommandMsg {
             KIND_JOINT_PATH => {
                 let knots = self.knots[..stored_count("knots", self.knot_count, MAX_KNOTS)?]
                     .iter()
-                    .map(|k| Knot {
-                        t: k.t,
-                        q: JointVector::from(k.q),
-                        qd: JointVector::from(k.qd),
-                    })
+                    .map(|k| Knot { t: k.t, q: JointVector::from(k.q), qd: JointVector::from(k.qd) })
                     .collect();
                 CommandKind::JointPath(
                     JointPath::new(knots).map_err(|e| MessageError::invalid("joint path", e.to_string()))?,
@@ -95,10 +87,7 @@ impl RobotCommandMsg {
             KIND_HOLD => CommandKind::Hold,
             k => return Err(MessageError::invalid("kind", format!("unknown command kind {k}"))),
         };
-        Ok(RobotCommand {
-            id: CommandId(self.command_id),
-            kind,
-        })
+        Ok(RobotCommand { id: CommandId(self.command_id), kind })
     }
 }
 
@@ -123,29 +112,11 @@ mod tests {
     #[test]
     fn round_trip_is_exact() {
         let commands = [
-            RobotCommand {
-                id: CommandId(1),
-                kind: CommandKind::JointPath(path(1)),
-            },
-            RobotCommand {
-                id: CommandId(2),
-                kind: CommandKind::JointPath(path(MAX_KNOTS)),
-            },
-            RobotCommand {
-                id: CommandId(3),
-                kind: CommandKind::Gripper {
-                    width_m: 0.0421,
-                    force_n: 40.0,
-                },
-            },
-            RobotCommand {
-                id: CommandId(4),
-                kind: CommandKind::Stop,
-            },
-            RobotCommand {
-                id: CommandId(u64::MAX),
-                kind: CommandKind::Hold,
-            },
+            RobotCommand { id: CommandId(1), kind: CommandKind::JointPath(path(1)) },
+            RobotCommand { id: CommandId(2), kind: CommandKind::JointPath(path(MAX_KNOTS)) },
+            RobotCommand { id: CommandId(3), kind: CommandKind::Gripper { width_m: 0.0421, force_n: 40.0 } },
+            RobotCommand { id: CommandId(4), kind: CommandKind::Stop },
+            RobotCommand { id: CommandId(u64::MAX), kind: CommandKind::Hold },
         ];
         for c in commands {
             let mut msg = zeroed::<RobotCommandMsg>();
@@ -157,16 +128,9 @@ mod tests {
     #[test]
     fn refuses_oversized_and_malformed_paths() {
         let mut msg = zeroed::<RobotCommandMsg>();
-        let long = RobotCommand {
-            id: CommandId(1),
-            kind: CommandKind::JointPath(path(MAX_KNOTS + 1)),
-        };
+        let long = RobotCommand { id: CommandId(1), kind: CommandKind::JointPath(path(MAX_KNOTS + 1)) };
         assert!(msg.fill(&long).is_err());
-        msg.fill(&RobotCommand {
-            id: CommandId(1),
-            kind: CommandKind::JointPath(path(3)),
-        })
-        .unwrap();
+        msg.fill(&RobotCommand { id: CommandId(1), kind: CommandKind::JointPath(path(3)) }).unwrap();
         msg.knots[2].t = 0.0;
         assert!(msg.to_domain().is_err(), "times must increase");
         msg.kind = 9;

@@ -3,6 +3,8 @@
 use bytemuck::Zeroable;
 use iceoryx2::prelude::ZeroCopySend;
 
+use copycell_model::Name;
+
 use crate::MessageError;
 
 /// Up to `N` bytes of UTF-8, zero-padded; the text ends at the first zero byte.
@@ -17,12 +19,7 @@ impl<const N: usize> FixedStr<N> {
     /// names the field in the error; it is only called on failure.
     pub fn set(&mut self, value: &str, what: impl FnOnce() -> String) -> Result<(), MessageError> {
         if value.len() > N {
-            return Err(MessageError::TooLong {
-                what: what(),
-                value: value.into(),
-                len: value.len(),
-                max: N,
-            });
+            return Err(MessageError::TooLong { what: what(), value: value.into(), len: value.len(), max: N });
         }
         if value.bytes().any(|b| b == 0) {
             return Err(MessageError::invalid(what(), "text holds a NUL byte"));
@@ -30,6 +27,13 @@ impl<const N: usize> FixedStr<N> {
         self.bytes = [0; N];
         self.bytes[..value.len()].copy_from_slice(value.as_bytes());
         Ok(())
+    }
+
+    /// Stores a [`Name`] (always printable ASCII, never longer than 31 bytes) into a
+    /// zeroed slot of at least 32 bytes: a copy, nothing to check.
+    pub fn set_name(&mut self, name: &Name) {
+        let bytes = name.as_bytes();
+        self.bytes[..bytes.len()].copy_from_slice(bytes);
     }
 
     /// Stores as much of `value` as fits, cut at a character boundary (for free text).
@@ -53,6 +57,15 @@ impl<const N: usize> FixedStr<N> {
     pub fn get(&self, what: impl FnOnce() -> String) -> Result<&str, MessageError> {
         let len = self.bytes.iter().position(|b| *b == 0).unwrap_or(N);
         std::str::from_utf8(&self.bytes[..len]).map_err(|_| MessageError::invalid(what(), "text is not UTF-8"))
+    }
+
+    /// The stored text as a [`Name`] (no allocation).
+    pub fn name(&self, what: impl FnOnce() -> String) -> Result<Name, MessageError> {
+        let len = self.bytes.iter().position(|b| *b == 0).unwrap_or(N);
+        Name::from_bytes(&self.bytes[..len]).map_err(|_| {
+            let reason = Name::new(&String::from_utf8_lossy(&self.bytes[..len])).err().unwrap_or_default();
+            MessageError::invalid(what(), reason)
+        })
     }
 
     /// The stored text as an owned string.

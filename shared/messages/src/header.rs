@@ -26,9 +26,7 @@ pub fn monotonic_ns() -> u64 {
     let mut ts = libc_timespec();
     // SAFETY: clock_gettime writes into the valid timespec we pass.
     unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts) };
-    (ts.tv_sec as u64)
-        .saturating_mul(1_000_000_000)
-        .saturating_add(ts.tv_nsec as u64)
+    (ts.tv_sec as u64).saturating_mul(1_000_000_000).saturating_add(ts.tv_nsec as u64)
 }
 
 fn libc_timespec() -> libc::timespec {
@@ -38,13 +36,7 @@ fn libc_timespec() -> libc::timespec {
 /// This process's start epoch (ns since the Unix epoch), fixed at its first use.
 pub fn process_epoch_ns() -> u64 {
     static EPOCH: OnceLock<u64> = OnceLock::new();
-    *EPOCH.get_or_init(|| {
-        SystemTime::now()
-            .duration_since(UNIX_EPOCH)
-            .map(|d| d.as_nanos() as u64)
-            .unwrap_or(1)
-            .max(1)
-    })
+    *EPOCH.get_or_init(|| SystemTime::now().duration_since(UNIX_EPOCH).map(|d| d.as_nanos() as u64).unwrap_or(1).max(1))
 }
 
 #[cfg(test)]

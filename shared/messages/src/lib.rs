@@ -67,38 +67,22 @@ pub trait Message: ZeroCopySend + bytemuck::Zeroable + core::fmt::Debug + 'stati
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum MessageError {
     #[error("{what}: {count} entries, more than the {max} a message carries")]
-    TooMany {
-        what: &'static str,
-        count: usize,
-        max: usize,
-    },
+    TooMany { what: &'static str, count: usize, max: usize },
     #[error("{what}: `{value}` is {len} bytes, more than the {max} a message carries")]
-    TooLong {
-        what: String,
-        value: String,
-        len: usize,
-        max: usize,
-    },
+    TooLong { what: String, value: String, len: usize, max: usize },
     #[error("{what}: {reason}")]
     Invalid { what: String, reason: String },
 }
 
 impl MessageError {
     pub(crate) fn invalid(what: impl Into<String>, reason: impl Into<String>) -> Self {
-        MessageError::Invalid {
-            what: what.into(),
-            reason: reason.into(),
-        }
+        MessageError::Invalid { what: what.into(), reason: reason.into() }
     }
 }
 
 /// Checks that `count` entries fit in a message array of `max`.
 pub(crate) fn check_count(what: &'static str, count: usize, max: usize) -> Result<(), MessageError> {
-    if count > max {
-        Err(MessageError::TooMany { what, count, max })
-    } else {
-        Ok(())
-    }
+    if count > max { Err(MessageError::TooMany { what, count, max }) } else { Ok(()) }
 }
 
 /// Reads a stored count, rejecting one beyond the array's capacity.

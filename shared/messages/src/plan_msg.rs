@@ -1,7 +1,7 @@
 //! `cell/plan`: plan id, scene id, status and the steps of the build.
 
 use bytemuck::Zeroable;
-use copycell_model::{ContentId, Operator, Plan, PlanStatus, Step};
+use copycell_model::{ContentId, Operator, Plan, PlanStatus, Step, Supports};
 use iceoryx2::prelude::ZeroCopySend;
 
 use crate::fixed_str::FixedStr;
@@ -16,9 +16,9 @@ const NO_DETECTION: i32 = -1;
 #[derive(Clone, Copy, Debug, ZeroCopySend, Zeroable)]
 #[repr(C)]
 pub struct StepMsg {
-    pub object: FixedStr<16>,
+    pub object: FixedStr<32>,
     pub type_name: FixedStr<32>,
-    pub supports: [FixedStr<16>; 2],
+    pub supports: [FixedStr<32>; 2],
     pub support_count: u8,
     /// 0 PutOnTable, 1 PutOn, 2 PutOnAlongX, 3 PutOnAlongY.
     pub operator: u8,
@@ -54,12 +54,7 @@ pub struct PlanMsg {
 
 message!(PlanMsg, version 1, "plan");
 
-const OPERATORS: [Operator; 4] = [
-    Operator::PutOnTable,
-    Operator::PutOn,
-    Operator::PutOnAlongX,
-    Operator::PutOnAlongY,
-];
+const OPERATORS: [Operator; 4] = [Operator::PutOnTable, Operator::PutOn, Operator::PutOnAlongX, Operator::PutOnAlongY];
 const STATUSES: [PlanStatus; 3] = [PlanStatus::Solved, PlanStatus::Partial, PlanStatus::Failed];
 
 impl PlanMsg {
@@ -84,11 +79,10 @@ impl PlanMsg {
         for (i, (slot, s)) in self.steps.iter_mut().zip(&plan.steps).enumerate() {
             // Field names are only formatted when something is wrong.
             let what = |f: &'static str| move || format!("steps[{i}].{f}");
-            check_count("supports", s.supports.len(), 2)?;
-            slot.object.set(&s.object, what("object"))?;
-            slot.type_name.set(&s.type_name, what("type"))?;
+            slot.object.set_name(&s.object);
+            slot.type_name.set_name(&s.type_name);
             for (dst, id) in slot.supports.iter_mut().zip(&s.supports) {
-                dst.set(id, what("supports"))?;
+                dst.set_name(id);
             }
             slot.support_count = s.supports.len() as u8;
             slot.operator = OPERATORS.iter().position(|o| *o == s.operator).unwrap_or(0) as u8;
@@ -113,36 +107,33 @@ impl PlanMsg {
         let status = *STATUSES
             .get(self.status as usize)
             .ok_or_else(|| MessageError::invalid("status", format!("unknown status code {}", self.status)))?;
-        let steps = self.steps[..stored_count("steps", self.step_count, MAX_STEPS)?]
-            .iter()
-            .enumerate()
-            .map(|(i, s)| {
-                let what = |f: &'static str| move || format!("steps[{i}].{f}");
-                let operator = *OPERATORS.get(usize::from(s.operator)).ok_or_else(|| {
-                    MessageError::invalid(what("operator")(), format!("unknown operator code {}", s.operator))
-                })?;
-                let supports = s.supports[..stored_count("supports", u32::from(s.support_count), 2)?]
-                    .iter()
-                    .map(|id| id.to_string(what("supports")))
-                    .collect::<Result<Vec<_>, _>>()?;
-                let detection = match s.detection {
-                    NO_DETECTION => None,
-                    d => Some(
-                        usize::try_from(d).map_err(|_| MessageError::invalid(what("detection")(), format!("{d}")))?,
-                    ),
-                };
-                Ok(Step {
-                    object: s.object.to_string(what("object"))?,
-                    type_name: s.type_name.to_string(what("type"))?,
-                    operator,
-                    supports,
-                    rotated: s.rotated != 0,
-                    detection,
-                    pick: s.pick.to_pose(what("pick"))?,
-                    place: s.place.to_pose(what("place"))?,
-                })
-            })
-            .collect::<Result<Vec<_>, MessageError>>()?;
+        // A plain loop: steps are built in place, not moved through iterator adapters.
+        let stored = &self.steps[..stored_count("steps", self.step_count, MAX_STEPS)?];
+        let mut steps = Vec::with_capacity(stored.len());
+        for (i, s) in stored.iter().enumerate() {
+            let what = |f: &'static str| move || format!("steps[{i}].{f}");
+            let operator = *OPERATORS.get(usize::from(s.operator)).ok_or_else(|| {
+                MessageError::invalid(what("operator")(), format!("unknown operator code {}", s.operator))
+            })?;
+            let mut supports = Supports::new();
+            for id in &s.supports[..stored_count("supports", u32::from(s.support_count), 2)?] {
+                supports.push(id.name(what("supports"))?);
+            }
+            let detection = match s.detection {
+                NO_DETECTION => None,
+                d => Some(usize::try_from(d).map_err(|_| MessageError::invalid(what("detection")(), format!("{d}")))?),
+            };
+            steps.push(Step {
+                object: s.object.name(what("object"))?,
+                type_name: s.type_name.name(what("type"))?,
+                operator,
+                supports,
+                rotated: s.rotated != 0,
+                detection,
+                pick: s.pick.to_pose(what("pick"))?,
+                place: s.place.to_pose(what("place"))?,
+            });
+        }
         let unmatched = self.unmatched_detections
             [..stored_count("unmatched_detections", self.unmatched_count, MAX_DETECTIONS)?]
             .iter()

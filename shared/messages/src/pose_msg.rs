@@ -18,10 +18,7 @@ impl PoseMsg {
     pub fn from_pose(pose: &Pose) -> PoseMsg {
         let p = pose.position();
         let q = pose.rotation();
-        PoseMsg {
-            position: [p.x, p.y, p.z],
-            quat_xyzw: [q.i, q.j, q.k, q.w],
-        }
+        PoseMsg { position: [p.x, p.y, p.z], quat_xyzw: [q.i, q.j, q.k, q.w] }
     }
 
     /// The pose, bit for bit; rejects NaN/inf and quaternions that are not unit length.
@@ -32,15 +29,9 @@ impl PoseMsg {
         let [x, y, z, w] = self.quat_xyzw;
         let q = Quaternion::new(w, x, y, z);
         if (q.norm() - 1.0).abs() > 1e-6 {
-            return Err(MessageError::invalid(
-                what(),
-                format!("quaternion norm {} is not 1", q.norm()),
-            ));
+            return Err(MessageError::invalid(what(), format!("quaternion norm {} is not 1", q.norm())));
         }
         // Stored values were unit already: keep them exactly as sent.
-        Ok(Pose::new(
-            Vector3::from(self.position),
-            UnitQuaternion::new_unchecked(q),
-        ))
+        Ok(Pose::new(Vector3::from(self.position), UnitQuaternion::new_unchecked(q)))
     }
 }

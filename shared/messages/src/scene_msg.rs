@@ -28,7 +28,7 @@ pub struct LibraryEntryMsg {
 #[derive(Clone, Copy, Debug, ZeroCopySend, Zeroable)]
 #[repr(C)]
 pub struct LayoutMsg {
-    pub id: FixedStr<16>,
+    pub id: FixedStr<32>,
     pub type_name: FixedStr<32>,
     pub pose: PoseMsg,
 }
@@ -88,7 +88,7 @@ impl SceneMsg {
         self.epsilon_m = scene.epsilon_m;
         self.library_len = scene.library.len() as u32;
         for (slot, t) in self.library.iter_mut().zip(scene.library.types()) {
-            slot.type_name.set(&t.name, || "library type".into())?;
+            slot.type_name.set_name(&t.name);
             slot.has_bop_obj_id = u32::from(t.bop_obj_id.is_some());
             slot.bop_obj_id = t.bop_obj_id.unwrap_or(0);
             slot.size = t.size.into();
@@ -97,13 +97,13 @@ impl SceneMsg {
         }
         self.layout_len = scene.layout.len() as u32;
         for (slot, p) in self.layout.iter_mut().zip(&scene.layout) {
-            slot.id.set(&p.id, || "layout id".into())?;
-            slot.type_name.set(&p.type_name, || "layout type".into())?;
+            slot.id.set_name(&p.id);
+            slot.type_name.set_name(&p.type_name);
             slot.pose = PoseMsg::from_pose(&p.pose);
         }
         self.target_len = scene.target.len() as u32;
         for (slot, d) in self.target.iter_mut().zip(&scene.target) {
-            slot.type_name.set(&d.type_name, || "target type".into())?;
+            slot.type_name.set_name(&d.type_name);
             slot.score = d.score;
             slot.pose = PoseMsg::from_pose(&d.pose);
         }
@@ -131,7 +131,7 @@ impl SceneMsg {
             .iter()
             .map(|e| {
                 Ok(PrimitiveType {
-                    name: e.type_name.to_string(|| "library type".into())?,
+                    name: e.type_name.name(|| "library type".into())?,
                     size: Vector3::from(e.size),
                     mass_kg: e.mass_kg,
                     bop_obj_id: (e.has_bop_obj_id != 0).then_some(e.bop_obj_id),
@@ -144,8 +144,8 @@ impl SceneMsg {
             .iter()
             .map(|p| {
                 Ok(LayoutPrimitive {
-                    id: p.id.to_string(|| "layout id".into())?,
-                    type_name: p.type_name.to_string(|| "layout type".into())?,
+                    id: p.id.name(|| "layout id".into())?,
+                    type_name: p.type_name.name(|| "layout type".into())?,
                     pose: p.pose.to_pose(|| "layout pose".into())?,
                 })
             })
@@ -154,7 +154,7 @@ impl SceneMsg {
             .iter()
             .map(|d| {
                 Ok(Detection {
-                    type_name: d.type_name.to_string(|| "target type".into())?,
+                    type_name: d.type_name.name(|| "target type".into())?,
                     score: d.score,
                     pose: d.pose.to_pose(|| "target pose".into())?,
                 })
@@ -172,12 +172,7 @@ impl SceneMsg {
                 return Err(MessageError::invalid("camera translation", "not finite"));
             }
             let t_world_camera = IsometryMatrix3::from_parts(Vector3::from(c.translation).into(), rotation);
-            Some(Camera {
-                t_world_camera,
-                k,
-                width: c.width,
-                height: c.height,
-            })
+            Some(Camera { t_world_camera, k, width: c.width, height: c.height })
         } else {
             None
         };
@@ -190,9 +185,7 @@ impl SceneMsg {
             target,
             camera,
         };
-        scene
-            .validate()
-            .map_err(|e| MessageError::invalid("scene", e.to_string()))?;
+        scene.validate().map_err(|e| MessageError::invalid("scene", e.to_string()))?;
         Ok(scene)
     }
 }
@@ -222,7 +215,7 @@ mod tests {
             Err(MessageError::TooMany { what: "layout", .. })
         ));
         let mut s = scene(2, false);
-        s.layout[1].id = "a-very-long-primitive-id".into();
+        s.name = "a-scene-name-longer-than-the-sixty-four-bytes-a-scene-message-holds-for-it".into();
         assert!(matches!(msg.fill(&s, ContentId(1)), Err(MessageError::TooLong { .. })));
     }
 
@@ -235,9 +228,6 @@ mod tests {
         msg.layout_len = 3;
         msg.layout[1].pose.quat_xyzw = [0.0, 0.0, 0.0, 2.0];
         assert!(msg.to_domain().is_err());
-        assert!(
-            zeroed::<SceneMsg>().to_domain().is_err(),
-            "an all-zero scene is not a scene"
-        );
+        assert!(zeroed::<SceneMsg>().to_domain().is_err(), "an all-zero scene is not a scene");
     }
 }

@@ -47,26 +47,14 @@ impl RobotStateMsg {
     }
 
     pub fn to_domain(&self) -> Result<RobotState, MessageError> {
-        if !self
-            .q
-            .iter()
-            .chain(&self.qd)
-            .chain([&self.gripper_width_m])
-            .all(|v| v.is_finite())
-        {
-            return Err(MessageError::invalid(
-                "robot state",
-                "joint or gripper value is not finite",
-            ));
+        if !self.q.iter().chain(&self.qd).chain([&self.gripper_width_m]).all(|v| v.is_finite()) {
+            return Err(MessageError::invalid("robot state", "joint or gripper value is not finite"));
         }
         Ok(RobotState {
             q: JointVector::from(self.q),
             qd: JointVector::from(self.qd),
             tcp: self.tcp.to_pose(|| "tcp".into())?,
-            gripper: GripperState {
-                width_m: self.gripper_width_m,
-                holding: self.gripper_holding != 0,
-            },
+            gripper: GripperState { width_m: self.gripper_width_m, holding: self.gripper_holding != 0 },
             robot_mode: RobotMode::from_i32(self.robot_mode)
                 .ok_or_else(|| MessageError::invalid("robot_mode", format!("unknown code {}", self.robot_mode)))?,
             safety_mode: SafetyMode::from_i32(self.safety_mode)
@@ -96,10 +84,7 @@ mod tests {
                 Vector3::new(-0.565522, -0.289258, 0.289857),
                 UnitQuaternion::from_euler_angles(0.1, 0.2, 0.3),
             ),
-            gripper: GripperState {
-                width_m: 0.04,
-                holding: true,
-            },
+            gripper: GripperState { width_m: 0.04, holding: true },
             robot_mode: RobotMode::Running,
             safety_mode: SafetyMode::ProtectiveStop,
             program_running: true,

@@ -52,10 +52,7 @@ impl SupervisorMsg {
             slot.started_unix_ms = p.started_unix_ms;
             slot.restarts = p.restarts;
             slot.has_exit = u32::from(p.last_exit.is_some());
-            let exit = p.last_exit.unwrap_or(ExitInfo {
-                code: None,
-                signal: None,
-            });
+            let exit = p.last_exit.unwrap_or(ExitInfo { code: None, signal: None });
             slot.has_exit_code = u8::from(exit.code.is_some());
             slot.exit_code = exit.code.unwrap_or(0);
             slot.has_exit_signal = u8::from(exit.signal.is_some());
@@ -102,10 +99,7 @@ mod tests {
                     pid: Some(4242),
                     started_unix_ms: 1_797_000_000_123,
                     restarts: 2,
-                    last_exit: Some(ExitInfo {
-                        code: None,
-                        signal: Some(9),
-                    }),
+                    last_exit: Some(ExitInfo { code: None, signal: Some(9) }),
                     last_error: String::new(),
                 },
                 ProcessStatus {
@@ -123,10 +117,7 @@ mod tests {
                     pid: Some(17),
                     started_unix_ms: 5,
                     restarts: 10,
-                    last_exit: Some(ExitInfo {
-                        code: Some(101),
-                        signal: None,
-                    }),
+                    last_exit: Some(ExitInfo { code: Some(101), signal: None }),
                     last_error: "gave up after 10 restarts".into(),
                 },
             ],
@@ -134,9 +125,7 @@ mod tests {
         let mut msg = zeroed::<SupervisorMsg>();
         msg.fill(&table).unwrap();
         assert_eq!(msg.to_domain().unwrap(), table);
-        let too_many = ProcessTable {
-            processes: vec![table.processes[0].clone(); MAX_PROCESSES + 1],
-        };
+        let too_many = ProcessTable { processes: vec![table.processes[0].clone(); MAX_PROCESSES + 1] };
         assert!(zeroed::<SupervisorMsg>().fill(&too_many).is_err());
     }
 }

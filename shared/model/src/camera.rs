@@ -44,21 +44,13 @@ impl Camera {
 
     pub fn from_json(json: &CameraJson) -> Result<Camera, InputError> {
         if json.format != CAMERA_FORMAT {
-            return Err(InputError::field(
-                "format",
-                format!("is `{}`, expected `{CAMERA_FORMAT}`", json.format),
-            ));
+            return Err(InputError::field("format", format!("is `{}`, expected `{CAMERA_FORMAT}`", json.format)));
         }
         let t_world_camera =
             isometry_from_rows(&json.t_world_camera).map_err(|r| InputError::field("T_world_camera", r))?;
         let k = Matrix3::from_fn(|i, j| json.k[i][j]);
         Camera::check_intrinsics(&k, json.width, json.height)?;
-        Ok(Camera {
-            t_world_camera,
-            k,
-            width: json.width,
-            height: json.height,
-        })
+        Ok(Camera { t_world_camera, k, width: json.width, height: json.height })
     }
 
     /// Checks K and the image size: finite, positive focal lengths, the pinhole form.
@@ -73,16 +65,10 @@ impl Camera {
             ));
         }
         if k[(1, 0)] != 0.0 || k[(2, 0)] != 0.0 || k[(2, 1)] != 0.0 || k[(2, 2)] != 1.0 {
-            return Err(InputError::field(
-                "K",
-                "must have the pinhole form [[fx, s, cx], [0, fy, cy], [0, 0, 1]]",
-            ));
+            return Err(InputError::field("K", "must have the pinhole form [[fx, s, cx], [0, fy, cy], [0, 0, 1]]"));
         }
         if width == 0 || height == 0 {
-            return Err(InputError::field(
-                "width",
-                format!("image size {width}×{height} must be positive"),
-            ));
+            return Err(InputError::field("width", format!("image size {width}×{height} must be positive")));
         }
         Ok(())
     }

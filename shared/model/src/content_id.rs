@@ -50,9 +50,6 @@ mod tests {
         assert_eq!(ContentId::parse(&a.to_string()), Some(a));
         assert_eq!(ContentId::parse("xyz"), None);
         // Pinned: ids must not change between releases, or restarts would replan.
-        assert_eq!(
-            ContentId::of(&"copycell").to_string(),
-            ContentId::of(&"copycell").to_string()
-        );
+        assert_eq!(ContentId::of(&"copycell").to_string(), ContentId::of(&"copycell").to_string());
     }
 }

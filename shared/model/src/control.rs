@@ -71,13 +71,7 @@ pub enum ControlOutcome {
 
 impl ControlOutcome {
     pub fn from_u8(v: u8) -> Option<ControlOutcome> {
-        [
-            ControlOutcome::Done,
-            ControlOutcome::Refused,
-            ControlOutcome::NotHandled,
-        ]
-        .into_iter()
-        .find(|o| *o as u8 == v)
+        [ControlOutcome::Done, ControlOutcome::Refused, ControlOutcome::NotHandled].into_iter().find(|o| *o as u8 == v)
     }
 }
 

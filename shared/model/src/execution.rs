@@ -70,9 +70,7 @@ pub enum Outcome {
 impl Outcome {
     pub fn from_u8(v: u8) -> Option<Outcome> {
         use Outcome::*;
-        [Started, Completed, Failed, Paused, Cancelled, BuildDone, Rejected]
-            .into_iter()
-            .find(|o| *o as u8 == v)
+        [Started, Completed, Failed, Paused, Cancelled, BuildDone, Rejected].into_iter().find(|o| *o as u8 == v)
     }
 }
 

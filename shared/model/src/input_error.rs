@@ -21,29 +21,17 @@ pub struct InputError {
 impl InputError {
     /// An error about the input as a whole (empty file, unknown format, …).
     pub fn whole(reason: impl Into<String>) -> Self {
-        Self {
-            line: None,
-            field: None,
-            reason: reason.into(),
-        }
+        Self { line: None, field: None, reason: reason.into() }
     }
 
     /// An error about one field.
     pub fn field(field: impl Into<String>, reason: impl Into<String>) -> Self {
-        Self {
-            line: None,
-            field: Some(field.into()),
-            reason: reason.into(),
-        }
+        Self { line: None, field: Some(field.into()), reason: reason.into() }
     }
 
     /// An error on one line, optionally about one of its fields.
     pub fn line(line: usize, field: Option<&str>, reason: impl Into<String>) -> Self {
-        Self {
-            line: Some(line),
-            field: field.map(str::to_owned),
-            reason: reason.into(),
-        }
+        Self { line: Some(line), field: field.map(str::to_owned), reason: reason.into() }
     }
 
     /// Prefixes the field path with `parent` (e.g. `layout[3]` + `pose` → `layout[3].pose`).
@@ -58,10 +46,7 @@ impl InputError {
 
     /// Attaches the file this input came from.
     pub fn in_file(self, path: impl AsRef<Path>) -> FileError {
-        FileError {
-            path: path.as_ref().to_path_buf(),
-            error: self,
-        }
+        FileError { path: path.as_ref().to_path_buf(), error: self }
     }
 
     /// Reads a JSON document into `T`, reporting the path of the field that failed.
@@ -72,11 +57,7 @@ impl InputError {
             let inner = e.into_inner();
             let line = (inner.line() > 0).then_some(inner.line());
             let reason = json_reason(&inner);
-            InputError {
-                line,
-                field: (path != ".").then_some(path),
-                reason,
-            }
+            InputError { line, field: (path != ".").then_some(path), reason }
         })?;
         de.end().map_err(|e| InputError {
             line: Some(e.line()),
@@ -132,11 +113,7 @@ impl FileError {
 
 /// Checks that `v` is finite, naming `field` if not.
 pub fn finite(field: &str, v: f64) -> Result<f64, InputError> {
-    if v.is_finite() {
-        Ok(v)
-    } else {
-        Err(InputError::field(field, format!("{v} is not a finite number")))
-    }
+    if v.is_finite() { Ok(v) } else { Err(InputError::field(field, format!("{v} is not a finite number"))) }
 }
 
 /// Checks that `v` is finite and strictly positive.
@@ -144,10 +121,7 @@ pub fn positive(field: &str, v: f64) -> Result<f64, InputError> {
     if v.is_finite() && v > 0.0 {
         Ok(v)
     } else {
-        Err(InputError::field(
-            field,
-            format!("{v} must be a finite number greater than 0"),
-        ))
+        Err(InputError::field(field, format!("{v} must be a finite number greater than 0")))
     }
 }
 

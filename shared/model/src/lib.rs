@@ -15,6 +15,7 @@ pub mod control;
 pub mod execution;
 pub mod input_error;
 pub mod library;
+pub mod name;
 pub mod plan;
 pub mod pose;
 pub mod process_table;
@@ -28,7 +29,8 @@ pub use control::{ControlCommand, ControlOutcome, ControlReply};
 pub use execution::{Execution, Outcome, Phase};
 pub use input_error::{FileError, InputError};
 pub use library::{Library, PrimitiveType};
-pub use plan::{Operator, Plan, PlanStatus, Step};
+pub use name::Name;
+pub use plan::{Operator, Plan, PlanStatus, Step, Supports};
 pub use pose::Pose;
 pub use process_table::{ExitInfo, ProcessStatus, ProcessTable};
 pub use robot::{

@@ -7,11 +7,12 @@ use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
 use crate::input_error::{InputError, positive};
+use crate::name::Name;
 
 /// One kind of box primitive.
 #[derive(Clone, Debug, PartialEq)]
 pub struct PrimitiveType {
-    pub name: String,
+    pub name: Name,
     /// Full extent along the box's own x, y, z (m).
     pub size: Vector3<f64>,
     pub mass_kg: f64,
@@ -52,13 +53,10 @@ impl Library {
     /// Builds a library, checking that it is not empty and that names and BOP ids are unique.
     pub fn new(types: Vec<PrimitiveType>) -> Result<Library, InputError> {
         if types.is_empty() {
-            return Err(InputError::whole(
-                "the library is empty: it must list at least one primitive type",
-            ));
+            return Err(InputError::whole("the library is empty: it must list at least one primitive type"));
         }
         for (i, t) in types.iter().enumerate() {
             let at = |f: &str| format!("[{i}].{f}");
-            check_name(&t.name).map_err(|r| InputError::field(at("type"), r))?;
             for (axis, v) in t.size.iter().enumerate() {
                 positive(&at(&format!("size[{axis}]")), *v)?;
             }
@@ -88,14 +86,17 @@ impl Library {
     pub fn from_json(entries: &[LibraryEntryJson]) -> Result<Library, InputError> {
         let types = entries
             .iter()
-            .map(|e| PrimitiveType {
-                name: e.type_name.clone(),
-                size: Vector3::from(e.size),
-                mass_kg: e.mass_kg,
-                bop_obj_id: e.bop_obj_id,
-                model_center: e.model_center.map(Vector3::from).unwrap_or_else(Vector3::zeros),
+            .enumerate()
+            .map(|(i, e)| {
+                Ok(PrimitiveType {
+                    name: Name::new(&e.type_name).map_err(|r| InputError::field(format!("[{i}].type"), r))?,
+                    size: Vector3::from(e.size),
+                    mass_kg: e.mass_kg,
+                    bop_obj_id: e.bop_obj_id,
+                    model_center: e.model_center.map(Vector3::from).unwrap_or_else(Vector3::zeros),
+                })
             })
-            .collect();
+            .collect::<Result<Vec<_>, InputError>>()?;
         Library::new(types)
     }
 
@@ -103,7 +104,7 @@ impl Library {
         self.types
             .iter()
             .map(|t| LibraryEntryJson {
-                type_name: t.name.clone(),
+                type_name: t.name.to_string(),
                 size: t.size.into(),
                 mass_kg: t.mass_kg,
                 bop_obj_id: t.bop_obj_id,
@@ -117,7 +118,7 @@ impl Library {
     }
 
     pub fn get(&self, name: &str) -> Option<&PrimitiveType> {
-        self.types.iter().find(|t| t.name == name)
+        self.types.iter().find(|t| t.name == *name)
     }
 
     pub fn by_bop_id(&self, obj_id: u32) -> Option<&PrimitiveType> {
@@ -126,10 +127,7 @@ impl Library {
 
     /// Resolves a CosyPose label (`obj_000007`) through the BOP ids, else as a type name.
     pub fn by_label(&self, label: &str) -> Option<&PrimitiveType> {
-        let bop = label
-            .strip_prefix("obj_")
-            .and_then(|n| n.parse::<u32>().ok())
-            .and_then(|id| self.by_bop_id(id));
+        let bop = label.strip_prefix("obj_").and_then(|n| n.parse::<u32>().ok()).and_then(|id| self.by_bop_id(id));
         bop.or_else(|| self.get(label))
     }
 
@@ -142,18 +140,10 @@ impl Library {
     }
 }
 
-/// Type names and ids: non-empty, printable ASCII without spaces or quotes.
+/// Scene names: like a [`Name`] (non-empty printable ASCII, no spaces or quotes), of any
+/// length.
 pub fn check_name(name: &str) -> Result<(), String> {
-    if name.is_empty() {
-        return Err("is empty".into());
-    }
-    if let Some(c) = name.chars().find(|c| !c.is_ascii_graphic() || *c == '"' || *c == '\\') {
-        return Err(format!(
-            "`{}` contains {c:?}; use printable ASCII without spaces or quotes",
-            name.escape_debug()
-        ));
-    }
-    Ok(())
+    crate::name::check_chars(name)
 }
 
 #[cfg(test)]

@@ -5,6 +5,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::content_id::ContentId;
 use crate::input_error::{InputError, finite};
+use crate::name::Name;
 use crate::pose::{Pose, PoseJson};
 
 pub const PLAN_FORMAT: &str = "assembly-plan/1";
@@ -40,14 +41,18 @@ impl Operator {
     }
 }
 
+/// The ids a placed object rests on: at most two, kept inline.
+pub type Supports = arrayvec::ArrayVec<Name, 2>;
+
 /// One pick-and-place of the build.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Step {
     /// The layout id of the object moved.
-    pub object: String,
-    pub type_name: String,
+    pub object: Name,
+    pub type_name: Name,
     pub operator: Operator,
-    pub supports: Vec<String>,
+    /// What it rests on: nothing (the table), one primitive, or two (a bridge).
+    pub supports: Supports,
     /// The object's own x axis lies along world y (yaw 90°).
     pub rotated: bool,
     /// The index into `scene.target` this object matches, `None` if inferred.
@@ -104,10 +109,7 @@ impl Plan {
 
     pub fn from_json(json: &PlanJson) -> Result<Plan, InputError> {
         if json.format != PLAN_FORMAT {
-            return Err(InputError::field(
-                "format",
-                format!("is `{}`, expected `{PLAN_FORMAT}`", json.format),
-            ));
+            return Err(InputError::field("format", format!("is `{}`, expected `{PLAN_FORMAT}`", json.format)));
         }
         let scene_id = match &json.scene_id {
             None => None,
@@ -124,7 +126,7 @@ impl Plan {
             .enumerate()
             .map(|(i, s)| {
                 let at = format!("steps[{i}]");
-                if s.supports.len() != s.operator.support_count() {
+                if s.supports.len() != s.operator.support_count() || s.supports.len() > 2 {
                     return Err(InputError::field(
                         format!("{at}.supports"),
                         format!(
@@ -135,11 +137,17 @@ impl Plan {
                         ),
                     ));
                 }
+                let name = |field: String, text: &str| Name::new(text).map_err(|r| InputError::field(field, r));
                 Ok(Step {
-                    object: s.object.clone(),
-                    type_name: s.type_name.clone(),
+                    object: name(format!("{at}.object"), &s.object)?,
+                    type_name: name(format!("{at}.type"), &s.type_name)?,
                     operator: s.operator,
-                    supports: s.supports.clone(),
+                    supports: s
+                        .supports
+                        .iter()
+                        .enumerate()
+                        .map(|(k, id)| name(format!("{at}.supports[{k}]"), id))
+                        .collect::<Result<Supports, _>>()?,
                     rotated: s.rotated,
                     detection: s.detection,
                     pick: Pose::from_json(&s.pick).map_err(|e| e.within(&format!("{at}.pick")))?,
@@ -172,10 +180,10 @@ impl Plan {
                 .steps
                 .iter()
                 .map(|s| StepJson {
-                    object: s.object.clone(),
-                    type_name: s.type_name.clone(),
+                    object: s.object.to_string(),
+                    type_name: s.type_name.to_string(),
                     operator: s.operator,
-                    supports: s.supports.clone(),
+                    supports: s.supports.iter().map(Name::to_string).collect(),
                     rotated: s.rotated,
                     detection: s.detection,
                     pick: s.pick.to_json(),

@@ -42,20 +42,14 @@ impl Pose {
     pub fn to_json(&self) -> PoseJson {
         let p = self.position();
         let q = self.rotation();
-        PoseJson {
-            position: [p.x, p.y, p.z],
-            quat_xyzw: [q.i, q.j, q.k, q.w],
-        }
+        PoseJson { position: [p.x, p.y, p.z], quat_xyzw: [q.i, q.j, q.k, q.w] }
     }
 
     /// Validates and normalises the file form.
     pub fn from_json(json: &PoseJson) -> Result<Pose, InputError> {
         for (i, v) in json.position.iter().enumerate() {
             if !v.is_finite() {
-                return Err(InputError::field(
-                    format!("position[{i}]"),
-                    format!("{v} is not finite"),
-                ));
+                return Err(InputError::field(format!("position[{i}]"), format!("{v} is not finite")));
             }
         }
         let [x, y, z, w] = json.quat_xyzw;
@@ -79,9 +73,7 @@ pub fn unit_quaternion(x: f64, y: f64, z: f64, w: f64) -> Result<UnitQuaternion<
     let q = Quaternion::new(w, x, y, z);
     let norm = q.norm();
     if (norm - 1.0).abs() > ROTATION_TOLERANCE {
-        return Err(format!(
-            "quaternion norm is {norm:.6}, not 1 (tolerance {ROTATION_TOLERANCE})"
-        ));
+        return Err(format!("quaternion norm is {norm:.6}, not 1 (tolerance {ROTATION_TOLERANCE})"));
     }
     // Normalise only what is not unit already, so that reading a written pose again gives
     // the same bits (content ids hash the values).
@@ -107,15 +99,9 @@ pub fn proper_rotation(m: &Matrix3<f64>) -> Result<Rotation3<f64>, String> {
     }
     let det = m.determinant();
     if det < 0.0 {
-        return Err(format!(
-            "the rotation is a reflection (determinant {det:.4}), not a proper rotation"
-        ));
+        return Err(format!("the rotation is a reflection (determinant {det:.4}), not a proper rotation"));
     }
-    Ok(if off <= 1e-12 {
-        Rotation3::from_matrix_unchecked(*m)
-    } else {
-        Rotation3::from_matrix(m)
-    })
+    Ok(if off <= 1e-12 { Rotation3::from_matrix_unchecked(*m) } else { Rotation3::from_matrix(m) })
 }
 
 /// A rotation from a 3×3 matrix that must be proper (see [`proper_rotation`]).
@@ -143,13 +129,7 @@ pub fn isometry_from_rows(rows: &[[f64; 4]; 4]) -> Result<IsometryMatrix3<f64>, 
 pub fn isometry_to_rows(iso: &IsometryMatrix3<f64>) -> [[f64; 4]; 4] {
     let r = iso.rotation.matrix();
     let t = iso.translation.vector;
-    std::array::from_fn(|i| {
-        if i < 3 {
-            [r[(i, 0)], r[(i, 1)], r[(i, 2)], t[i]]
-        } else {
-            [0.0, 0.0, 0.0, 1.0]
-        }
-    })
+    std::array::from_fn(|i| if i < 3 { [r[(i, 0)], r[(i, 1)], r[(i, 2)], t[i]] } else { [0.0, 0.0, 0.0, 1.0] })
 }
 
 /// The quaternion form of a matrix-form transform.
@@ -165,11 +145,8 @@ mod tests {
     #[test]
     #[allow(clippy::approx_constant)] // the 7-digit value a file would carry
     fn reads_and_normalises() {
-        let p = Pose::from_json(&PoseJson {
-            position: [0.5, 0.2, 0.015],
-            quat_xyzw: [0.0, 0.0, 0.7071068, 0.7071068],
-        })
-        .unwrap();
+        let p = Pose::from_json(&PoseJson { position: [0.5, 0.2, 0.015], quat_xyzw: [0.0, 0.0, 0.7071068, 0.7071068] })
+            .unwrap();
         assert!((p.rotation().angle() - FRAC_PI_2).abs() < 1e-6);
         assert!((p.rotation().norm() - 1.0).abs() < 1e-12);
     }
@@ -187,19 +164,11 @@ mod tests {
 
     #[test]
     fn rejects_bad_quaternions() {
-        let bad = |q: [f64; 4]| {
-            Pose::from_json(&PoseJson {
-                position: [0.0; 3],
-                quat_xyzw: q,
-            })
-        };
+        let bad = |q: [f64; 4]| Pose::from_json(&PoseJson { position: [0.0; 3], quat_xyzw: q });
         assert!(bad([0.0, 0.0, 0.0, 1.01]).unwrap_err().reason.contains("norm"));
         assert!(bad([f64::NAN, 0.0, 0.0, 1.0]).is_err());
-        let e = Pose::from_json(&PoseJson {
-            position: [0.0, f64::INFINITY, 0.0],
-            quat_xyzw: [0.0, 0.0, 0.0, 1.0],
-        })
-        .unwrap_err();
+        let e = Pose::from_json(&PoseJson { position: [0.0, f64::INFINITY, 0.0], quat_xyzw: [0.0, 0.0, 0.0, 1.0] })
+            .unwrap_err();
         assert_eq!(e.field.as_deref(), Some("position[1]"));
     }
 

@@ -57,17 +57,10 @@ impl JointPath {
             if index > 0 {
                 let previous = knots[index - 1].t;
                 if k.t <= previous {
-                    return Err(JointPathError::NotIncreasing {
-                        index,
-                        t: k.t,
-                        previous,
-                    });
+                    return Err(JointPathError::NotIncreasing { index, t: k.t, previous });
                 }
                 if k.t - previous > MAX_KNOT_GAP_S + 1e-12 {
-                    return Err(JointPathError::GapTooLong {
-                        index,
-                        gap: k.t - previous,
-                    });
+                    return Err(JointPathError::GapTooLong { index, gap: k.t - previous });
                 }
             }
         }
@@ -153,9 +146,7 @@ pub enum SafetyMode {
 impl CommandState {
     pub fn from_u8(v: u8) -> Option<CommandState> {
         use CommandState::*;
-        [None, Executing, Done, Failed, Rejected]
-            .into_iter()
-            .find(|s| *s as u8 == v)
+        [None, Executing, Done, Failed, Rejected].into_iter().find(|s| *s as u8 == v)
     }
 }
 
@@ -229,33 +220,17 @@ mod tests {
     use super::*;
 
     fn knot(t: f64) -> Knot {
-        Knot {
-            t,
-            q: JointVector::repeat(t),
-            qd: JointVector::zeros(),
-        }
+        Knot { t, q: JointVector::repeat(t), qd: JointVector::zeros() }
     }
 
     #[test]
     fn joint_paths_are_checked() {
         assert!(JointPath::new(vec![knot(0.0), knot(0.05), knot(0.1)]).is_ok());
         assert_eq!(JointPath::new(vec![]), Err(JointPathError::Empty));
-        assert!(matches!(
-            JointPath::new(vec![knot(0.0), knot(0.0)]),
-            Err(JointPathError::NotIncreasing { .. })
-        ));
-        assert!(matches!(
-            JointPath::new(vec![knot(0.0), knot(0.2)]),
-            Err(JointPathError::GapTooLong { .. })
-        ));
-        assert!(matches!(
-            JointPath::new(vec![knot(-1.0)]),
-            Err(JointPathError::NegativeStart { .. })
-        ));
-        assert!(matches!(
-            JointPath::new(vec![knot(f64::NAN)]),
-            Err(JointPathError::NotFinite { .. })
-        ));
+        assert!(matches!(JointPath::new(vec![knot(0.0), knot(0.0)]), Err(JointPathError::NotIncreasing { .. })));
+        assert!(matches!(JointPath::new(vec![knot(0.0), knot(0.2)]), Err(JointPathError::GapTooLong { .. })));
+        assert!(matches!(JointPath::new(vec![knot(-1.0)]), Err(JointPathError::NegativeStart { .. })));
+        assert!(matches!(JointPath::new(vec![knot(f64::NAN)]), Err(JointPathError::NotFinite { .. })));
         assert_eq!(JointPath::new(vec![knot(0.0), knot(0.04)]).unwrap().duration(), 0.04);
     }
 

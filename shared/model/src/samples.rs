@@ -6,9 +6,13 @@
 use nalgebra::{IsometryMatrix3, Matrix3, UnitQuaternion, Vector3};
 
 use crate::{
-    Camera, ContentId, Detection, LayoutPrimitive, Library, Operator, Plan, PlanStatus, Pose, PrimitiveType, Scene,
-    Step,
+    Camera, ContentId, Detection, LayoutPrimitive, Library, Name, Operator, Plan, PlanStatus, Pose, PrimitiveType,
+    Scene, Step,
 };
+
+fn name(text: &str) -> Name {
+    Name::new(text).unwrap_or_else(|e| panic!("sample name {text}: {e}"))
+}
 
 fn pose(i: usize) -> Pose {
     Pose::new(
@@ -22,14 +26,14 @@ fn pose(i: usize) -> Pose {
 pub fn scene(n: usize, with_camera: bool) -> Scene {
     let library = Library::new(vec![
         PrimitiveType {
-            name: "brick-80".into(),
+            name: name("brick-80"),
             size: Vector3::new(0.08, 0.04, 0.03),
             mass_kg: 0.05,
             bop_obj_id: Some(7),
             model_center: Vector3::zeros(),
         },
         PrimitiveType {
-            name: "cube".into(),
+            name: name("cube"),
             size: Vector3::new(0.04, 0.04, 0.04),
             mass_kg: 0.04,
             bop_obj_id: None,
@@ -44,17 +48,13 @@ pub fn scene(n: usize, with_camera: bool) -> Scene {
         library,
         layout: (0..n)
             .map(|i| LayoutPrimitive {
-                id: format!("L{i}"),
-                type_name: if i % 2 == 0 { "brick-80" } else { "cube" }.into(),
+                id: name(&format!("L{i}")),
+                type_name: name(if i % 2 == 0 { "brick-80" } else { "cube" }),
                 pose: pose(i),
             })
             .collect(),
         target: (0..n)
-            .map(|i| Detection {
-                type_name: "cube".into(),
-                score: 0.95 + i as f64 * 1e-4,
-                pose: pose(i + 100),
-            })
+            .map(|i| Detection { type_name: name("cube"), score: 0.95 + i as f64 * 1e-4, pose: pose(i + 100) })
             .collect(),
         camera: with_camera.then(|| Camera {
             t_world_camera: IsometryMatrix3::new(Vector3::new(1.0, 0.2, 0.4), Vector3::new(0.3, -1.2, 0.7)),
@@ -67,12 +67,7 @@ pub fn scene(n: usize, with_camera: bool) -> Scene {
 
 /// A partial plan of `n` steps using every operator in turn.
 pub fn plan(n: usize) -> Plan {
-    const OPS: [Operator; 4] = [
-        Operator::PutOnTable,
-        Operator::PutOn,
-        Operator::PutOnAlongX,
-        Operator::PutOnAlongY,
-    ];
+    const OPS: [Operator; 4] = [Operator::PutOnTable, Operator::PutOn, Operator::PutOnAlongX, Operator::PutOnAlongY];
     Plan {
         scene_id: Some(ContentId(0xfeed_beef)),
         status: PlanStatus::Partial,
@@ -84,16 +79,13 @@ pub fn plan(n: usize) -> Plan {
             .map(|i| {
                 let op = OPS[i % 4];
                 Step {
-                    object: format!("L{i}"),
-                    type_name: "brick-80".into(),
+                    object: name(&format!("L{i}")),
+                    type_name: name("brick-80"),
                     operator: op,
-                    supports: (0..op.support_count()).map(|k| format!("L{k}")).collect(),
+                    supports: (0..op.support_count()).map(|k| name(&format!("L{k}"))).collect(),
                     rotated: i % 3 == 0,
                     detection: (i % 2 == 0).then_some(i / 2),
-                    pick: Pose::new(
-                        Vector3::new(0.4, -0.3 + 0.01 * i as f64, 0.015),
-                        UnitQuaternion::identity(),
-                    ),
+                    pick: Pose::new(Vector3::new(0.4, -0.3 + 0.01 * i as f64, 0.015), UnitQuaternion::identity()),
                     place: Pose::new(
                         Vector3::new(0.5, 0.2, 0.015 + 0.03 * i as f64),
                         UnitQuaternion::from_euler_angles(0.0, 0.0, 0.3),

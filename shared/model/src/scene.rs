@@ -7,6 +7,7 @@ use crate::camera::{Camera, CameraJson};
 use crate::content_id::ContentId;
 use crate::input_error::{InputError, finite, positive};
 use crate::library::{Library, LibraryEntryJson, check_name};
+use crate::name::Name;
 use crate::pose::{Pose, PoseJson};
 
 pub const SCENE_FORMAT: &str = "assembly-scene/1";
@@ -14,15 +15,15 @@ pub const SCENE_FORMAT: &str = "assembly-scene/1";
 /// A primitive available on the table, to be picked.
 #[derive(Clone, Debug, PartialEq)]
 pub struct LayoutPrimitive {
-    pub id: String,
-    pub type_name: String,
+    pub id: Name,
+    pub type_name: Name,
     pub pose: Pose,
 }
 
 /// One detection of the target image (it carries no identity beyond its type).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Detection {
-    pub type_name: String,
+    pub type_name: Name,
     pub score: f64,
     pub pose: Pose,
 }
@@ -82,7 +83,6 @@ impl Scene {
         }
         for (i, p) in self.layout.iter().enumerate() {
             let at = format!("layout[{i}]");
-            check_name(&p.id).map_err(|r| InputError::field(format!("{at}.id"), r))?;
             if let Some(j) = self.layout[..i].iter().position(|o| o.id == p.id) {
                 return Err(InputError::field(
                     format!("{at}.id"),
@@ -95,10 +95,7 @@ impl Scene {
             let at = format!("target[{i}]");
             self.known_type(&d.type_name).map_err(|e| e.within(&at))?;
             if !d.score.is_finite() || d.score < 0.0 {
-                return Err(InputError::field(
-                    format!("{at}.score"),
-                    format!("{} must be a number ≥ 0", d.score),
-                ));
+                return Err(InputError::field(format!("{at}.score"), format!("{} must be a number ≥ 0", d.score)));
             }
         }
         Ok(())
@@ -107,10 +104,7 @@ impl Scene {
     fn known_type(&self, name: &str) -> Result<(), InputError> {
         match self.library.get(name) {
             Some(_) => Ok(()),
-            None => Err(InputError::field(
-                "type",
-                format!("unknown type `{name}`: not in the scene's library"),
-            )),
+            None => Err(InputError::field("type", format!("unknown type `{name}`: not in the scene's library"))),
         }
     }
 
@@ -122,10 +116,7 @@ impl Scene {
 
     pub fn from_json(json: &SceneJson) -> Result<Scene, InputError> {
         if json.format != SCENE_FORMAT {
-            return Err(InputError::field(
-                "format",
-                format!("is `{}`, expected `{SCENE_FORMAT}`", json.format),
-            ));
+            return Err(InputError::field("format", format!("is `{}`, expected `{SCENE_FORMAT}`", json.format)));
         }
         let library = Library::from_json(&json.library).map_err(|e| e.within("library"))?;
         let layout = json
@@ -133,12 +124,11 @@ impl Scene {
             .iter()
             .enumerate()
             .map(|(i, p)| {
-                let pose = Pose::from_json(&p.pose).map_err(|e| e.within(&format!("layout[{i}].pose")))?;
-                Ok(LayoutPrimitive {
-                    id: p.id.clone(),
-                    type_name: p.type_name.clone(),
-                    pose,
-                })
+                let at = |f: &str| format!("layout[{i}].{f}");
+                let pose = Pose::from_json(&p.pose).map_err(|e| e.within(&at("pose")))?;
+                let id = Name::new(&p.id).map_err(|r| InputError::field(at("id"), r))?;
+                let type_name = Name::new(&p.type_name).map_err(|r| InputError::field(at("type"), r))?;
+                Ok(LayoutPrimitive { id, type_name, pose })
             })
             .collect::<Result<Vec<_>, InputError>>()?;
         let target = json
@@ -147,18 +137,12 @@ impl Scene {
             .enumerate()
             .map(|(i, d)| {
                 let pose = Pose::from_json(&d.pose).map_err(|e| e.within(&format!("target[{i}].pose")))?;
-                Ok(Detection {
-                    type_name: d.type_name.clone(),
-                    score: d.score,
-                    pose,
-                })
+                let type_name =
+                    Name::new(&d.type_name).map_err(|r| InputError::field(format!("target[{i}].type"), r))?;
+                Ok(Detection { type_name, score: d.score, pose })
             })
             .collect::<Result<Vec<_>, InputError>>()?;
-        let camera = json
-            .camera
-            .as_ref()
-            .map(|c| Camera::from_json(c).map_err(|e| e.within("camera")))
-            .transpose()?;
+        let camera = json.camera.as_ref().map(|c| Camera::from_json(c).map_err(|e| e.within("camera"))).transpose()?;
         let scene = Scene {
             name: json.name.clone(),
             table_z: json.table_z,
@@ -183,19 +167,15 @@ impl Scene {
                 .layout
                 .iter()
                 .map(|p| LayoutJson {
-                    id: p.id.clone(),
-                    type_name: p.type_name.clone(),
+                    id: p.id.to_string(),
+                    type_name: p.type_name.to_string(),
                     pose: p.pose.to_json(),
                 })
                 .collect(),
             target: self
                 .target
                 .iter()
-                .map(|d| DetectionJson {
-                    type_name: d.type_name.clone(),
-                    score: d.score,
-                    pose: d.pose.to_json(),
-                })
+                .map(|d| DetectionJson { type_name: d.type_name.to_string(), score: d.score, pose: d.pose.to_json() })
                 .collect(),
             camera: self.camera.as_ref().map(Camera::to_json),
         }
@@ -248,32 +228,16 @@ pub(crate) mod tests {
     #[test]
     fn rejects_what_the_planner_cannot_use() {
         let cases = [
-            (
-                ARCH.replace("\"id\": \"L1\"", "\"id\": \"L0\""),
-                "layout[1].id",
-                "twice",
-            ),
+            (ARCH.replace("\"id\": \"L1\"", "\"id\": \"L0\""), "layout[1].id", "twice"),
             (
                 ARCH.replace("\"type\": \"brick-80\", \"score\"", "\"type\": \"brick-90\", \"score\""),
                 "target[0].type",
                 "unknown",
             ),
             (ARCH.replace("0.99", "-0.5"), "target[0].score", "≥ 0"),
-            (
-                ARCH.replace("[0.03, 0.03, 0.06]", "[0.03, 0.0, 0.06]"),
-                "library[1].size[1]",
-                "greater than 0",
-            ),
-            (
-                ARCH.replace("assembly-scene/1", "assembly-scene/2"),
-                "format",
-                "expected",
-            ),
-            (
-                ARCH.replace("\"epsilon_m\": 0.01", "\"epsilon_m\": 0"),
-                "epsilon_m",
-                "greater than 0",
-            ),
+            (ARCH.replace("[0.03, 0.03, 0.06]", "[0.03, 0.0, 0.06]"), "library[1].size[1]", "greater than 0"),
+            (ARCH.replace("assembly-scene/1", "assembly-scene/2"), "format", "expected"),
+            (ARCH.replace("\"epsilon_m\": 0.01", "\"epsilon_m\": 0"), "epsilon_m", "greater than 0"),
         ];
         for (text, field, reason) in cases {
             let e = Scene::from_json_str(&text).unwrap_err();
@@ -281,9 +245,6 @@ pub(crate) mod tests {
             assert!(e.reason.contains(reason), "{e}");
         }
         let empty = ARCH.split("\"layout\"").next().unwrap().to_owned() + "\"layout\": [], \"target\": []}";
-        assert_eq!(
-            Scene::from_json_str(&empty).unwrap_err().field.as_deref(),
-            Some("layout")
-        );
+        assert_eq!(Scene::from_json_str(&empty).unwrap_err().field.as_deref(), Some("layout"));
     }
 }

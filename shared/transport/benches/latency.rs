@@ -150,9 +150,7 @@ impl Payload for Plan {
     fn shape(&self) -> Vec<String> {
         let mut s = vec![format!("{:?} {} {}", self.status, self.seed, self.rollouts)];
         s.extend(
-            self.steps
-                .iter()
-                .map(|st| format!("{}:{:?}:{:?}:{:?}", st.object, st.operator, st.supports, st.detection)),
+            self.steps.iter().map(|st| format!("{}:{:?}:{:?}:{:?}", st.object, st.operator, st.supports, st.detection)),
         );
         s
     }
@@ -186,10 +184,7 @@ impl Mode {
     }
 
     fn parse(s: &str) -> Res<Mode> {
-        Mode::ALL
-            .into_iter()
-            .find(|m| m.arg() == s)
-            .ok_or_else(|| format!("unknown mode `{s}`").into())
+        Mode::ALL.into_iter().find(|m| m.arg() == s).ok_or_else(|| format!("unknown mode `{s}`").into())
     }
 
     fn is_iceoryx2(self) -> bool {
@@ -213,20 +208,10 @@ impl fmt::Display for Mode {
 }
 
 fn main() {
-    let result = if std::env::var_os(ROLE_ENV).is_some_and(|r| r == "sender") {
-        sender_main()
-    } else {
-        receiver_main()
-    };
+    let result =
+        if std::env::var_os(ROLE_ENV).is_some_and(|r| r == "sender") { sender_main() } else { receiver_main() };
     if let Err(e) = result {
-        eprintln!(
-            "latency bench ({}): {e}",
-            if std::env::var_os(ROLE_ENV).is_some() {
-                "sender"
-            } else {
-                "receiver"
-            }
-        );
+        eprintln!("latency bench ({}): {e}", if std::env::var_os(ROLE_ENV).is_some() { "sender" } else { "receiver" });
         std::process::exit(1);
     }
 }
@@ -307,8 +292,7 @@ fn send<P: Payload>(mode: Mode, count: usize, target: &str) -> Res<Vec<u64>> {
 
 fn wait_ack(acks: &mut impl Read) -> Res<()> {
     let mut byte = [0u8; 1];
-    acks.read_exact(&mut byte)
-        .map_err(|e| format!("waiting for the receiver's ack: {e}"))?;
+    acks.read_exact(&mut byte).map_err(|e| format!("waiting for the receiver's ack: {e}"))?;
     Ok(())
 }
 
@@ -344,12 +328,7 @@ impl Sender {
             .spawn()?;
         let acks = child.stdin.take();
         let stamps = child.stdout.take();
-        Ok(Sender {
-            child,
-            acks,
-            stamps,
-            deadline: Instant::now() + RUN_TIMEOUT,
-        })
+        Ok(Sender { child, acks, stamps, deadline: Instant::now() + RUN_TIMEOUT })
     }
 
     fn ack(&mut self) -> Res<()> {
@@ -403,9 +382,7 @@ fn receive_iceoryx2<P: Payload>(mode: Mode, count: usize, expected: &P) -> Res<(
         let mut arrivals = Vec::with_capacity(count);
         if mode == Mode::IoxEvent {
             let waitset = node.waitset()?;
-            let guard = waitset
-                .attach_notification(subscriber.listener())
-                .map_err(|e| format!("attach: {e:?}"))?;
+            let guard = waitset.attach_notification(subscriber.listener()).map_err(|e| format!("attach: {e:?}"))?;
             while arrivals.len() < count {
                 let before = arrivals.len();
                 let mut failure: Option<Box<dyn Error>> = None;
@@ -677,11 +654,7 @@ fn receiver_main() -> Res<()> {
     let started = Instant::now();
     println!(
         "copycell-transport latency: {} (warm-up {warmup}, then {measured} messages per mode, one in flight)",
-        if full {
-            "full run"
-        } else {
-            "smoke run (pass --bench, as `cargo bench` does, for the full run)"
-        }
+        if full { "full run" } else { "smoke run (pass --bench, as `cargo bench` does, for the full run)" }
     );
     println!("method: one-way, end to end domain value → domain value, between two processes;");
     println!("        t0 = sender's CLOCK_MONOTONIC before conversion, kept by the sender and paired by sequence");
@@ -696,10 +669,7 @@ fn receiver_main() -> Res<()> {
     }
 
     println!();
-    println!(
-        "{:<7} {:<28} {:>8} {:>9} {:>9} {:>10}",
-        "payload", "mode", "messages", "p50 µs", "p99 µs", "wire p50"
-    );
+    println!("{:<7} {:<28} {:>8} {:>9} {:>9} {:>10}", "payload", "mode", "messages", "p50 µs", "p99 µs", "wire p50");
     for r in &rows {
         println!(
             "{:<7} {:<28} {:>8} {:>9.1} {:>9.1} {:>10.1}",
@@ -713,9 +683,7 @@ fn receiver_main() -> Res<()> {
     }
     println!();
     let p50 = |payload: &str, mode: Mode| {
-        rows.iter()
-            .find(|r| r.payload == payload && r.mode == mode)
-            .map_or(f64::NAN, |r| r.p50_us)
+        rows.iter().find(|r| r.payload == payload && r.mode == mode).map_or(f64::NAN, |r| r.p50_us)
     };
     println!("ratio socket+JSON p50 / iceoryx2 p50 (end to end):");
     for payload in [Scene::NAME, Plan::NAME] {

@@ -33,11 +33,7 @@ pub struct Channel<M: Message> {
 
 impl<M: Message> Channel<M> {
     const fn new(name: &'static str, qos: Qos) -> Self {
-        Channel {
-            name,
-            qos,
-            _message: PhantomData,
-        }
+        Channel { name, qos, _message: PhantomData }
     }
 }
 
@@ -63,13 +59,8 @@ pub const SCENE: Channel<SceneMsg> = Channel::new("cell/scene", qos(1, 4));
 /// Latest plan; a restarted motion gets it from history.
 pub const PLAN: Channel<PlanMsg> = Channel::new("cell/plan", qos(1, 4));
 /// One command in flight, no history: a stale command must never be replayed to a robot.
-pub const ROBOT_COMMAND: Channel<RobotCommandMsg> = Channel::new(
-    "cell/robot/command",
-    Qos {
-        max_subscribers: 8,
-        ..qos(0, 4)
-    },
-);
+pub const ROBOT_COMMAND: Channel<RobotCommandMsg> =
+    Channel::new("cell/robot/command", Qos { max_subscribers: 8, ..qos(0, 4) });
 /// Robot state at 125–500 Hz; readers that fall behind lose the oldest samples.
 pub const ROBOT_STATE: Channel<RobotStateMsg> = Channel::new("cell/robot/state", qos(1, 64));
 pub const EXECUTION: Channel<ExecutionMsg> = Channel::new("cell/execution", qos(1, 32));
@@ -97,14 +88,8 @@ pub const CONTROL: ControlChannel = ControlChannel {
 };
 
 /// Every pub/sub channel name, for tools that list or clean them.
-pub const ALL_PUBSUB: [&str; 6] = [
-    SCENE.name,
-    PLAN.name,
-    ROBOT_COMMAND.name,
-    ROBOT_STATE.name,
-    EXECUTION.name,
-    SUPERVISOR.name,
-];
+pub const ALL_PUBSUB: [&str; 6] =
+    [SCENE.name, PLAN.name, ROBOT_COMMAND.name, ROBOT_STATE.name, EXECUTION.name, SUPERVISOR.name];
 
 #[cfg(test)]
 mod tests {

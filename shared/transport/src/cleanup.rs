@@ -49,11 +49,7 @@ fn collect(dir: &Path, prefix: &str, found: &mut Vec<PathBuf>, depth: usize) {
 pub fn remove_all(config: &Config) -> Vec<PathBuf> {
     let found = files(config);
     for path in &found {
-        let _ = if path.is_dir() {
-            std::fs::remove_dir_all(path)
-        } else {
-            std::fs::remove_file(path)
-        };
+        let _ = if path.is_dir() { std::fs::remove_dir_all(path) } else { std::fs::remove_file(path) };
         // A node's folder (`nodes/<id>/`) is named by its id, not the prefix: remove it
         // once empty.
         if let Some(parent) = path.parent()

@@ -38,10 +38,7 @@ impl CellNode {
                     .enable_safe_overflow_for_responses(true)
                     .open_or_create()
             },
-            |reason| TransportError::Service {
-                channel: CONTROL.name,
-                reason,
-            },
+            |reason| TransportError::Service { channel: CONTROL.name, reason },
         )
     }
 
@@ -51,11 +48,7 @@ impl CellNode {
         let server = self.port(CONTROL.name, "server", || service.server_builder().create())?;
         let event = self.open_event(CONTROL.name, CONTROL.max_servers, CONTROL.max_nodes)?;
         let listener = self.port(CONTROL.name, "listener", || event.listener_builder().create())?;
-        Ok(ControlServer {
-            server,
-            listener,
-            responder: self.name().to_owned(),
-        })
+        Ok(ControlServer { server, listener, responder: self.name().to_owned() })
     }
 
     /// Sends operator commands.
@@ -64,11 +57,7 @@ impl CellNode {
         let client = self.port(CONTROL.name, "client", || service.client_builder().create())?;
         let event = self.open_event(CONTROL.name, CONTROL.max_servers, CONTROL.max_nodes)?;
         let notifier = self.port(CONTROL.name, "notifier", || event.notifier_builder().create())?;
-        Ok(ControlClient {
-            client,
-            notifier,
-            sequence: 0,
-        })
+        Ok(ControlClient { client, notifier, sequence: 0 })
     }
 }
 
@@ -102,25 +91,13 @@ impl ControlServer {
     ) -> Result<usize, TransportError> {
         let _ = self.listener.try_wait(|_| {});
         let mut served = 0;
-        while let Some(request) = self
-            .server
-            .receive()
-            .map_err(|e| TransportError::io(CONTROL.name, "receive", e))?
-        {
+        while let Some(request) = self.server.receive().map_err(|e| TransportError::io(CONTROL.name, "receive", e))? {
             let msg = request.payload();
-            let reply = match (
-                msg.header.schema_version == ControlRequestMsg::SCHEMA_VERSION,
-                msg.to_domain(),
-            ) {
+            let reply = match (msg.header.schema_version == ControlRequestMsg::SCHEMA_VERSION, msg.to_domain()) {
                 (true, Ok(command)) => {
                     let (outcome, detail) = handle(command);
                     tracing::info!(command = %command, ?outcome, "{detail}");
-                    ControlReply {
-                        responder: self.responder.clone(),
-                        command,
-                        outcome,
-                        detail,
-                    }
+                    ControlReply { responder: self.responder.clone(), command, outcome, detail }
                 }
                 (false, _) => {
                     tracing::error!(
@@ -135,19 +112,12 @@ impl ControlServer {
                     continue;
                 }
             };
-            let response = request
-                .loan_uninit()
-                .map_err(|e| TransportError::io(CONTROL.name, "loan reply", e))?;
+            let response = request.loan_uninit().map_err(|e| TransportError::io(CONTROL.name, "loan reply", e))?;
             let mut response = zeroed_sample!(response);
             let out = response.payload_mut();
-            out.fill(&reply).map_err(|source| TransportError::Message {
-                channel: CONTROL.name,
-                source,
-            })?;
+            out.fill(&reply).map_err(|source| TransportError::Message { channel: CONTROL.name, source })?;
             out.header = header::<ControlReplyMsg>(served as u64 + 1);
-            response
-                .send()
-                .map_err(|e| TransportError::io(CONTROL.name, "send reply", e))?;
+            response.send().map_err(|e| TransportError::io(CONTROL.name, "send reply", e))?;
             served += 1;
         }
         Ok(served)
@@ -168,29 +138,19 @@ impl ControlClient {
         command: ControlCommand,
         timeout: Duration,
     ) -> Result<(Vec<ControlReply>, usize), TransportError> {
-        let request = self
-            .client
-            .loan_uninit()
-            .map_err(|e| TransportError::io(CONTROL.name, "loan request", e))?;
+        let request = self.client.loan_uninit().map_err(|e| TransportError::io(CONTROL.name, "loan request", e))?;
         self.sequence += 1;
         let mut request = zeroed_sample!(request);
         let msg = request.payload_mut();
         msg.fill(command);
         msg.header = header::<ControlRequestMsg>(self.sequence);
-        let pending = request
-            .send()
-            .map_err(|e| TransportError::io(CONTROL.name, "send request", e))?;
-        self.notifier
-            .notify()
-            .map_err(|e| TransportError::io(CONTROL.name, "notify", e))?;
+        let pending = request.send().map_err(|e| TransportError::io(CONTROL.name, "send request", e))?;
+        self.notifier.notify().map_err(|e| TransportError::io(CONTROL.name, "notify", e))?;
         let reached = pending.number_of_server_connections();
         let deadline = Instant::now() + timeout;
         let mut replies = Vec::new();
         while replies.len() < reached && Instant::now() < deadline {
-            match pending
-                .receive()
-                .map_err(|e| TransportError::io(CONTROL.name, "receive reply", e))?
-            {
+            match pending.receive().map_err(|e| TransportError::io(CONTROL.name, "receive reply", e))? {
                 Some(response) => match response.payload().to_domain() {
                     Ok(reply) => replies.push(reply),
                     Err(e) => tracing::error!("ignoring a malformed control reply: {e}"),

@@ -9,17 +9,9 @@ pub enum TransportError {
     #[error("channel {channel}: cannot open the service: {reason}")]
     Service { channel: &'static str, reason: String },
     #[error("channel {channel}: cannot create the {port}: {reason}")]
-    Port {
-        channel: &'static str,
-        port: &'static str,
-        reason: String,
-    },
+    Port { channel: &'static str, port: &'static str, reason: String },
     #[error("channel {channel}: {action} failed: {reason}")]
-    Io {
-        channel: &'static str,
-        action: &'static str,
-        reason: String,
-    },
+    Io { channel: &'static str, action: &'static str, reason: String },
     #[error("channel {channel}: the message does not fit: {source}")]
     Message {
         channel: &'static str,
@@ -32,11 +24,7 @@ pub enum TransportError {
 
 impl TransportError {
     pub(crate) fn io(channel: &'static str, action: &'static str, e: impl core::fmt::Debug) -> Self {
-        TransportError::Io {
-            channel,
-            action,
-            reason: format!("{e:?}"),
-        }
+        TransportError::Io { channel, action, reason: format!("{e:?}") }
     }
 }
 

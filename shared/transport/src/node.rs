@@ -65,24 +65,15 @@ impl CellNode {
     /// Creates the node `name` (the process name) under `config`. Creating a node also
     /// cleans up nodes of crashed processes.
     pub fn new(name: &str, config: &Config, signals: SignalHandling) -> Result<CellNode, TransportError> {
-        let node_name = NodeName::new(name).map_err(|e| TransportError::Node {
-            node: name.into(),
-            reason: format!("{e:?}"),
-        })?;
+        let node_name =
+            NodeName::new(name).map_err(|e| TransportError::Node { node: name.into(), reason: format!("{e:?}") })?;
         let node = NodeBuilder::new()
             .name(&node_name)
             .config(config)
             .signal_handling_mode(signals.mode())
             .create::<Ipc>()
-            .map_err(|e| TransportError::Node {
-                node: name.into(),
-                reason: format!("{e:?}"),
-            })?;
-        Ok(CellNode {
-            node,
-            name: name.into(),
-            signals,
-        })
+            .map_err(|e| TransportError::Node { node: name.into(), reason: format!("{e:?}") })?;
+        Ok(CellNode { node, name: name.into(), signals })
     }
 
     pub fn name(&self) -> &str {
@@ -118,10 +109,7 @@ impl CellNode {
                     .max_nodes(q.max_nodes)
                     .open_or_create()
             },
-            |reason| TransportError::Service {
-                channel: channel.name,
-                reason,
-            },
+            |reason| TransportError::Service { channel: channel.name, reason },
         )
     }
 
@@ -148,10 +136,7 @@ impl CellNode {
     }
 
     pub(crate) fn service_name(channel: &'static str) -> Result<ServiceName, TransportError> {
-        ServiceName::new(channel).map_err(|e| TransportError::Service {
-            channel,
-            reason: format!("{e:?}"),
-        })
+        ServiceName::new(channel).map_err(|e| TransportError::Service { channel, reason: format!("{e:?}") })
     }
 
     /// Creates a port (`port` names it in errors) of `channel`, retrying like [`Self::retrying`].
@@ -186,9 +171,7 @@ impl CellNode {
                 Err(e) => return Err(fail(format!("{e:?}"))),
             }
         }
-        Err(fail(format!(
-            "{last:?} (still after {ATTEMPTS} tries and dead-node cleanups)"
-        )))
+        Err(fail(format!("{last:?} (still after {ATTEMPTS} tries and dead-node cleanups)")))
     }
 }
 

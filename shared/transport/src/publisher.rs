@@ -66,12 +66,9 @@ impl<M: Message> Publisher<M> {
             stamp_ns: monotonic_ns(),
             sender_epoch_ns: process_epoch_ns(),
         };
-        let reached = sample
-            .send()
-            .map_err(|e| PublishError::Transport(TransportError::io(self.channel, "send", e)))?;
-        self.notifier
-            .notify()
-            .map_err(|e| PublishError::Transport(TransportError::io(self.channel, "notify", e)))?;
+        let reached =
+            sample.send().map_err(|e| PublishError::Transport(TransportError::io(self.channel, "send", e)))?;
+        self.notifier.notify().map_err(|e| PublishError::Transport(TransportError::io(self.channel, "notify", e)))?;
         Ok(reached)
     }
 
@@ -92,9 +89,7 @@ impl<M: Message> Publisher<M> {
                 .update_connections()
                 .map_err(|e| TransportError::io(self.channel, "update connections", e))?;
             if joined {
-                self.notifier
-                    .notify()
-                    .map_err(|e| TransportError::io(self.channel, "notify", e))?;
+                self.notifier.notify().map_err(|e| TransportError::io(self.channel, "notify", e))?;
             }
         }
         Ok(())

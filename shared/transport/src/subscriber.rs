@@ -45,10 +45,7 @@ impl CellNode {
     pub fn subscriber<M: Message>(&self, channel: &Channel<M>) -> Result<Subscriber<M>, TransportError> {
         let service = self.open_pubsub(channel)?;
         let subscriber = self.port(channel.name, "subscriber", || {
-            service
-                .subscriber_builder()
-                .buffer_size(channel.qos.subscriber_buffer)
-                .create()
+            service.subscriber_builder().buffer_size(channel.qos.subscriber_buffer).create()
         })?;
         let event = self.open_event(channel.name, channel.qos.max_subscribers, channel.qos.max_nodes)?;
         let listener = self.port(channel.name, "listener", || event.listener_builder().create())?;
@@ -81,21 +78,14 @@ impl<M: Message> Subscriber<M> {
     /// the channel instead of sleeping on a WaitSet (no system call per try).
     pub fn poll(&self) -> Result<Option<Received<M>>, TransportError> {
         loop {
-            let Some(sample) = self
-                .subscriber
-                .receive()
-                .map_err(|e| TransportError::io(self.channel, "receive", e))?
+            let Some(sample) = self.subscriber.receive().map_err(|e| TransportError::io(self.channel, "receive", e))?
             else {
                 return Ok(None);
             };
             let header = *sample.payload().header();
             if header.schema_version != M::SCHEMA_VERSION {
                 self.ignored.set(self.ignored.get() + 1);
-                if self
-                    .reported_mismatches
-                    .borrow_mut()
-                    .insert((header.sender_epoch_ns, header.schema_version))
-                {
+                if self.reported_mismatches.borrow_mut().insert((header.sender_epoch_ns, header.schema_version)) {
                     tracing::error!(
                         channel = self.channel,
                         "ignoring {} messages of schema version {} (this process reads version {}); \
@@ -111,11 +101,7 @@ impl<M: Message> Subscriber<M> {
             let sender_restarted = self.last_epoch.get().is_some_and(|e| e != header.sender_epoch_ns);
             self.last_epoch.set(Some(header.sender_epoch_ns));
             let latency_ns = monotonic_ns().saturating_sub(header.stamp_ns);
-            return Ok(Some(Received {
-                sample,
-                sender_restarted,
-                latency_ns,
-            }));
+            return Ok(Some(Received { sample, sender_restarted, latency_ns }));
         }
     }
 

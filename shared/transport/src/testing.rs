@@ -12,10 +12,8 @@ use iceoryx2::prelude::{FileName, SemanticString};
 pub fn unique_prefix() -> String {
     static COUNTER: AtomicU32 = AtomicU32::new(0);
     let n = COUNTER.fetch_add(1, Ordering::Relaxed);
-    let nanos = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map(|d| d.subsec_nanos())
-        .unwrap_or(0);
+    let nanos =
+        std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.subsec_nanos()).unwrap_or(0);
     let mix = (u64::from(std::process::id()) << 24) ^ (u64::from(n) << 8) ^ u64::from(nanos >> 8);
     format!("cct{:012x}_", mix & 0xffff_ffff_ffff)
 }

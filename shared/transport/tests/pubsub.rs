@@ -52,13 +52,7 @@ fn a_sleeping_reader_is_woken_and_gets_each_message_once() {
             CallbackProgression::Stop
         })
         .unwrap();
-    assert!(
-        matches!(
-            result,
-            WaitSetRunResult::StopRequest | WaitSetRunResult::AllEventsHandled
-        ),
-        "{result:?}"
-    );
+    assert!(matches!(result, WaitSetRunResult::StopRequest | WaitSetRunResult::AllEventsHandled), "{result:?}");
     assert_eq!(got.iter().map(|(s, _)| *s).collect::<Vec<_>>(), vec![1, 2, 3]);
     assert_eq!(got[2].1, execution(2));
     assert!(sub.receive().unwrap().is_none(), "each message is delivered once");
@@ -79,17 +73,10 @@ fn a_late_reader_gets_the_latest_message_from_history() {
     // A reader that starts (or restarts) after the fact.
     let reader = CellNode::new("reader", &iso.config, SignalHandling::Own).unwrap();
     let sub = reader.subscriber(&EXECUTION).unwrap();
-    assert!(
-        sub.receive().unwrap().is_none(),
-        "history arrives only once the publisher looks"
-    );
+    assert!(sub.receive().unwrap().is_none(), "history arrives only once the publisher looks");
     publ.maintain().unwrap();
     let m = sub.latest().unwrap().expect("history delivered");
-    assert_eq!(
-        m.to_domain().unwrap().step_index,
-        2,
-        "history holds the latest message only"
-    );
+    assert_eq!(m.to_domain().unwrap().step_index, 2, "history holds the latest message only");
 }
 
 #[test]
