@@ -32,7 +32,7 @@ pub struct Channel<M: Message> {
 }
 
 impl<M: Message> Channel<M> {
-    const fn new(name: &'static str, qos: Qos) -> Self {
+    pub(crate) const fn new(name: &'static str, qos: Qos) -> Self {
         Channel { name, qos, _message: PhantomData }
     }
 }

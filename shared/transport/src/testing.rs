@@ -59,3 +59,9 @@ pub fn publish_as_version<M: copycell_messages::Message>(
         })
         .expect("publishing to a test channel works");
 }
+
+/// A channel with QoS of a test's choosing (e.g. one publisher slot, to provoke
+/// `ExceedsMaxSupportedPublishers`); the cell's own channels are in [`crate::channels`].
+pub fn channel<M: copycell_messages::Message>(name: &'static str, qos: crate::channels::Qos) -> crate::Channel<M> {
+    crate::Channel::new(name, qos)
+}
