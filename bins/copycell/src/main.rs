@@ -233,17 +233,10 @@ fn up(args: UpArgs) -> ExitCode {
     } else {
         LastStage::Scene
     };
-    let once = (args.once && prepared.is_some()).then(|| {
-        let p = prepared.as_ref().map(|p| (p.scene.id(), p.file_name.clone()));
-        p.map(|(id, file)| {
-            (
-                OnceWatch::new(id, last_stage),
-                config.rejected_dir().join(format!("{file}.error")),
-                Instant::now() + Duration::from_secs(args.once_timeout_s),
-            )
-        })
+    let once = prepared.as_ref().filter(|_| args.once).map(|p| {
+        let rejected = config.rejected_dir().join(format!("{}.error", p.file_name));
+        OnceWatch::new(p.scene.id(), last_stage, rejected, Instant::now() + Duration::from_secs(args.once_timeout_s))
     });
-    let once = once.flatten();
 
     let finish = supervise(&mut sup, &ice, &stop, once);
     say("stopping the cell");
@@ -276,7 +269,7 @@ fn supervise(
     sup: &mut Supervisor,
     ice: &IceoryxConfig,
     stop: &AtomicBool,
-    mut once: Option<(OnceWatch, PathBuf, Instant)>,
+    mut once: Option<OnceWatch>,
 ) -> Result<Option<Finish>, TransportError> {
     let node = CellNode::new("copycell", ice, SignalHandling::Own)?;
     let mut table = node.publisher(&SUPERVISOR)?;
@@ -304,7 +297,7 @@ fn supervise(
                 Event::Exited { name, exit } => say(&format!("{name} exited: {exit}")),
                 Event::GaveUp { name, reason, exit_code } => {
                     say(&format!("{name}: {reason}"));
-                    if let Some((w, _, _)) = &once {
+                    if let Some(w) = &once {
                         return Ok(Some(w.on_gave_up(name, &reason, exit_code)));
                     }
                 }
@@ -330,7 +323,7 @@ fn supervise(
                         s.layout.len(),
                         s.target.len()
                     ));
-                    if let Some((w, _, _)) = &mut once
+                    if let Some(w) = &mut once
                         && let Some(f) = w.on_scene(id, &s.name)
                     {
                         return Ok(Some(f));
@@ -349,7 +342,7 @@ fn supervise(
                 plan.rollouts,
                 plan.elapsed_ms
             ));
-            if let Some((w, _, _)) = &mut once
+            if let Some(w) = &mut once
                 && let Some(f) = w.on_plan(m.plan_id(), &plan)
             {
                 return Ok(Some(f));
@@ -367,22 +360,14 @@ fn supervise(
                     e.detail
                 ));
             }
-            if let Some((w, _, _)) = &mut once
+            if let Some(w) = &mut once
                 && let Some(f) = w.on_execution(&e)
             {
                 return Ok(Some(f));
             }
         }
-        if let Some((w, rejected, deadline)) = &once {
-            if let Ok(error) = std::fs::read_to_string(rejected) {
-                return Ok(Some(w.on_rejected(&error)));
-            }
-            if now >= *deadline {
-                return Ok(Some(Finish {
-                    code: exit::FAILED,
-                    message: "gave up waiting: --once-timeout-s passed before the build ended".into(),
-                }));
-            }
+        if let Some(f) = once.as_ref().and_then(|w| w.check(now)) {
+            return Ok(Some(f));
         }
     }
 }

@@ -1,6 +1,9 @@
 //! `--once`: follow one scene through the part of the pipeline that exists, and decide
 //! how the run ends: 0 built (or the last existing stage done), 1 failed, 2 bad input.
 
+use std::path::PathBuf;
+use std::time::Instant;
+
 use copycell_model::{ContentId, Execution, Outcome, Plan, PlanStatus};
 use copycell_process::exit;
 
@@ -26,11 +29,25 @@ pub struct OnceWatch {
     scene_id: ContentId,
     last: LastStage,
     plan_id: Option<ContentId>,
+    /// The `.error` file perception writes if it rejects the scene's inbox file.
+    rejected: PathBuf,
+    deadline: Instant,
 }
 
 impl OnceWatch {
-    pub fn new(scene_id: ContentId, last: LastStage) -> OnceWatch {
-        OnceWatch { scene_id, last, plan_id: None }
+    pub fn new(scene_id: ContentId, last: LastStage, rejected: PathBuf, deadline: Instant) -> OnceWatch {
+        OnceWatch { scene_id, last, plan_id: None, rejected, deadline }
+    }
+
+    /// Ends the run if perception rejected the scene, or if time is up.
+    pub fn check(&self, now: Instant) -> Option<Finish> {
+        if let Ok(error) = std::fs::read_to_string(&self.rejected) {
+            return Some(self.on_rejected(&error));
+        }
+        (now >= self.deadline).then(|| Finish {
+            code: exit::FAILED,
+            message: "gave up waiting: --once-timeout-s passed before the build ended".into(),
+        })
     }
 
     pub fn on_scene(&mut self, id: ContentId, name: &str) -> Option<Finish> {
@@ -88,7 +105,7 @@ impl OnceWatch {
     }
 
     /// The scene file was rejected by perception.
-    pub fn on_rejected(&self, error: &str) -> Finish {
+    fn on_rejected(&self, error: &str) -> Finish {
         Finish { code: exit::BAD_INPUT, message: format!("the scene was rejected: {}", error.trim()) }
     }
 
@@ -103,6 +120,34 @@ impl OnceWatch {
 mod tests {
     use super::*;
     use copycell_model::Phase;
+
+    fn watch(last: LastStage) -> OnceWatch {
+        OnceWatch::new(
+            ContentId(5),
+            last,
+            PathBuf::from("/nonexistent/x.error"),
+            Instant::now() + std::time::Duration::from_secs(60),
+        )
+    }
+
+    #[test]
+    fn time_runs_out_and_rejections_end_the_run() {
+        let w = OnceWatch::new(ContentId(5), LastStage::Scene, PathBuf::from("/nonexistent"), Instant::now());
+        assert_eq!(w.check(Instant::now()).unwrap().code, exit::FAILED);
+        let file = std::env::temp_dir().join(format!("copycell-once-{}.error", std::process::id()));
+        std::fs::write(&file, "target.csv: line 3: truncated\n").unwrap();
+        let w = OnceWatch::new(
+            ContentId(5),
+            LastStage::Scene,
+            file.clone(),
+            Instant::now() + std::time::Duration::from_secs(60),
+        );
+        let f = w.check(Instant::now()).unwrap();
+        assert_eq!(f.code, exit::BAD_INPUT);
+        assert!(f.message.contains("line 3"));
+        std::fs::remove_file(file).unwrap();
+        assert!(watch(LastStage::Scene).check(Instant::now()).is_none());
+    }
 
     fn plan(scene: u64, status: PlanStatus) -> Plan {
         Plan {
@@ -119,21 +164,21 @@ mod tests {
 
     #[test]
     fn ends_at_the_last_stage_that_exists() {
-        let mut w = OnceWatch::new(ContentId(5), LastStage::Scene);
+        let mut w = watch(LastStage::Scene);
         assert_eq!(w.on_scene(ContentId(4), "old"), None, "another scene is not ours");
         assert_eq!(w.on_scene(ContentId(5), "demo").unwrap().code, exit::OK);
 
-        let mut w = OnceWatch::new(ContentId(5), LastStage::Plan);
+        let mut w = watch(LastStage::Plan);
         assert_eq!(w.on_scene(ContentId(5), "demo"), None);
         assert_eq!(w.on_plan(ContentId(9), &plan(4, PlanStatus::Solved)), None);
         assert_eq!(w.on_plan(ContentId(9), &plan(5, PlanStatus::Solved)).unwrap().code, exit::OK);
-        let mut w = OnceWatch::new(ContentId(5), LastStage::Plan);
+        let mut w = watch(LastStage::Plan);
         assert_eq!(w.on_plan(ContentId(9), &plan(5, PlanStatus::Partial)).unwrap().code, exit::FAILED);
     }
 
     #[test]
     fn follows_the_build_of_its_plan() {
-        let mut w = OnceWatch::new(ContentId(5), LastStage::Build);
+        let mut w = watch(LastStage::Build);
         let e = |plan, outcome| Execution {
             plan_id: ContentId(plan),
             step_index: 2,
