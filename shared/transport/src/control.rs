@@ -44,11 +44,12 @@ impl CellNode {
 
     /// Serves operator commands for this process.
     pub fn control_server(&self) -> Result<ControlServer, TransportError> {
-        let service = self.open_control()?;
-        let server = self.port(CONTROL.name, "server", || service.server_builder().create())?;
+        // The listener first, so that no request's wake-up is lost.
         let event = self.open_event(CONTROL.name, CONTROL.max_servers, CONTROL.max_nodes)?;
         let listener = self.port(CONTROL.name, "listener", || event.listener_builder().create())?;
-        Ok(ControlServer { server, listener, responder: self.name().to_owned() })
+        let service = self.open_control()?;
+        let server = self.port(CONTROL.name, "server", || service.server_builder().create())?;
+        Ok(ControlServer { server, listener, responder: self.name().to_owned(), replies: std::cell::Cell::new(0) })
     }
 
     /// Sends operator commands.
@@ -75,6 +76,8 @@ pub struct ControlServer {
     server: Server<Ipc, ControlRequestMsg, (), ControlReplyMsg, ()>,
     listener: Listener<Ipc>,
     responder: String,
+    /// Replies sent, for their headers' sequence numbers.
+    replies: std::cell::Cell<u64>,
 }
 
 impl ControlServer {
@@ -84,7 +87,8 @@ impl ControlServer {
     }
 
     /// Answers every pending command with `handle`'s outcome and detail. A request of
-    /// another schema version, or with an unknown command, is answered as not handled.
+    /// another schema version, or with an unknown command, is logged as an error and left
+    /// unanswered, as every reader treats a message it cannot trust.
     pub fn serve(
         &self,
         mut handle: impl FnMut(ControlCommand) -> (copycell_model::ControlOutcome, String),
@@ -116,7 +120,8 @@ impl ControlServer {
             let mut response = zeroed_sample!(response);
             let out = response.payload_mut();
             out.fill(&reply).map_err(|source| TransportError::Message { channel: CONTROL.name, source })?;
-            out.header = header::<ControlReplyMsg>(served as u64 + 1);
+            self.replies.set(self.replies.get() + 1);
+            out.header = header::<ControlReplyMsg>(self.replies.get());
             response.send().map_err(|e| TransportError::io(CONTROL.name, "send reply", e))?;
             served += 1;
         }

@@ -43,12 +43,14 @@ impl<M: Message> std::ops::Deref for Received<M> {
 impl CellNode {
     /// Opens a channel for reading; it receives the channel's history first.
     pub fn subscriber<M: Message>(&self, channel: &Channel<M>) -> Result<Subscriber<M>, TransportError> {
+        // The listener first: a publisher may hand the new subscriber its history and
+        // notify at once, and that wake-up must not be lost.
+        let event = self.open_event(channel.name, channel.qos.max_subscribers, channel.qos.max_nodes)?;
+        let listener = self.port(channel.name, "listener", || event.listener_builder().create())?;
         let service = self.open_pubsub(channel)?;
         let subscriber = self.port(channel.name, "subscriber", || {
             service.subscriber_builder().buffer_size(channel.qos.subscriber_buffer).create()
         })?;
-        let event = self.open_event(channel.name, channel.qos.max_subscribers, channel.qos.max_nodes)?;
-        let listener = self.port(channel.name, "listener", || event.listener_builder().create())?;
         Ok(Subscriber {
             subscriber,
             listener,
