@@ -17,10 +17,12 @@
 #                 every new scene dropped into var/<prefix>/inbox/.
 #   --config      the cell configuration (default: config/cell.toml).
 set -euo pipefail
-cd "$(dirname "$0")"
+here="$(cd "$(dirname "$0")" && pwd)"
+# Paths the caller gives are relative to the caller's folder, not the repository's.
+absolute() { case "$1" in /*) printf '%s' "$1" ;; *) printf '%s/%s' "$PWD" "$1" ;; esac; }
 
-config="config/cell.toml"
-scene="config/demo"
+config="$here/config/cell.toml"
+scene="$here/config/demo"
 args=()
 while [[ $# -gt 0 ]]; do
   case "$1" in
@@ -29,16 +31,17 @@ while [[ $# -gt 0 ]]; do
       args+=("$1" "$2"); shift 2 ;;
     --scene)
       [[ $# -ge 2 ]] || { echo "launch.sh: --scene needs a folder or file" >&2; exit 2; }
-      scene="$2"; shift 2 ;;
+      scene="$(absolute "$2")"; shift 2 ;;
     --config)
       [[ $# -ge 2 ]] || { echo "launch.sh: --config needs a file" >&2; exit 2; }
-      config="$2"; shift 2 ;;
+      config="$(absolute "$2")"; shift 2 ;;
     --once) args+=("--once"); shift ;;
     -h|--help) sed -n '2,20p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
     *) echo "launch.sh: unknown option $1 (see ./launch.sh --help)" >&2; exit 2 ;;
   esac
 done
 
+cd "$here"
 if ! command -v cargo >/dev/null; then
   echo "launch.sh: cargo is not installed (https://rustup.rs)" >&2
   exit 1

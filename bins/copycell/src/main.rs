@@ -9,7 +9,7 @@ use std::time::{Duration, Instant};
 
 use clap::{Args, Parser, Subcommand};
 use copycell_config::{CellConfig, Overrides};
-use copycell_messages::SupervisorMsg;
+use copycell_messages::{ExecutionMsg, PlanMsg, SceneMsg, SupervisorMsg};
 use copycell_model::{ContentId, ControlCommand};
 use copycell_process::{default_config_path, exit, init_logging};
 use copycell_supervisor::once::{Finish, LastStage, OnceWatch};
@@ -20,7 +20,9 @@ use copycell_supervisor::scene_input::{self, SceneInputError};
 use copycell_supervisor::supervisor::{Event, LaunchSettings, Supervisor};
 use copycell_transport::channels::{EXECUTION, PLAN, SCENE, SUPERVISOR};
 use copycell_transport::waitset::CallbackProgression;
-use copycell_transport::{CellNode, IceoryxConfig, SignalHandling, TransportError, cleanup, iceoryx2_config};
+use copycell_transport::{
+    CellNode, IceoryxConfig, SignalHandling, Subscriber, TransportError, cleanup, iceoryx2_config,
+};
 
 #[derive(Parser)]
 #[command(name = "copycell", about = "The copycell supervisor and operator tools")]
@@ -62,7 +64,7 @@ struct UpArgs {
     #[arg(long, requires = "scene")]
     once: bool,
     /// With --once, give up after this many seconds.
-    #[arg(long, default_value_t = 900)]
+    #[arg(long, default_value_t = 900, value_parser = clap::value_parser!(u64).range(1..=604_800))]
     once_timeout_s: u64,
     /// Do not echo the processes' output to the terminal (it still goes to their logs).
     #[arg(long)]
@@ -91,8 +93,10 @@ fn main() -> ExitCode {
     control(command, &args)
 }
 
+/// Prints one of the supervisor's own lines; a closed terminal is not an error.
 fn say(line: &str) {
-    println!("[copycell] {line}");
+    use std::io::Write;
+    let _ = writeln!(std::io::stdout().lock(), "[copycell] {line}");
 }
 
 fn load(path: &Path, overrides: &Overrides) -> Result<(CellConfig, IceoryxConfig), ExitCode> {
@@ -121,8 +125,8 @@ fn control(command: ControlCommand, args: &ControlArgs) -> ExitCode {
         let mut client = node.control_client()?;
         let (replies, _reached) = client.send(command, Duration::from_millis(args.timeout_ms))?;
         // A running supervisor hands its table (channel history) to a new reader within
-        // its 100 ms tick.
-        let deadline = Instant::now() + Duration::from_millis(400);
+        // its 100 ms tick; wait for it as long as for the replies.
+        let deadline = Instant::now() + Duration::from_millis(args.timeout_ms);
         let mut latest = None;
         while latest.is_none() && Instant::now() < deadline {
             latest = table.latest()?.and_then(|m| m.to_domain().ok());
@@ -273,18 +277,23 @@ fn supervise(
 ) -> Result<Option<Finish>, TransportError> {
     let node = CellNode::new("copycell", ice, SignalHandling::Own)?;
     let mut table = node.publisher(&SUPERVISOR)?;
-    let scenes = node.subscriber(&SCENE)?;
-    let plans = node.subscriber(&PLAN)?;
-    let executions = node.subscriber(&EXECUTION)?;
+    let pipeline = Pipeline {
+        scenes: node.subscriber(&SCENE)?,
+        plans: node.subscriber(&PLAN)?,
+        executions: node.subscriber(&EXECUTION)?,
+        seen_scene: std::cell::Cell::new(None),
+    };
     let waitset = node.waitset()?;
     let _g = [
-        waitset.attach_notification(scenes.listener())?,
-        waitset.attach_notification(plans.listener())?,
-        waitset.attach_notification(executions.listener())?,
+        waitset.attach_notification(pipeline.scenes.listener())?,
+        waitset.attach_notification(pipeline.plans.listener())?,
+        waitset.attach_notification(pipeline.executions.listener())?,
     ];
     let _tick = waitset.attach_interval(Duration::from_millis(100))?;
     let mut last_table = Instant::now() - Duration::from_secs(10);
-    let mut seen_scene: Option<ContentId> = None;
+    // A peer killed mid-connection can make one receive fail; the supervisor must outlive
+    // that, and gives up only if the transport keeps failing.
+    let mut failures = 0u32;
     loop {
         waitset.wait_and_process_once(|_| CallbackProgression::Continue)?;
         if stop.load(Ordering::SeqCst) {
@@ -310,28 +319,50 @@ fn supervise(
             }
             last_table = now;
         }
-        table.maintain()?;
-
-        while let Some(m) = scenes.receive()? {
-            let id = m.scene_id();
-            if seen_scene != Some(id) {
-                seen_scene = Some(id);
-                if let Ok(s) = m.to_domain() {
-                    say(&format!(
-                        "scene `{}` ({id}) on cell/scene: {} layout primitives, {} detections",
-                        s.name,
-                        s.layout.len(),
-                        s.target.len()
-                    ));
-                    if let Some(w) = &mut once
-                        && let Some(f) = w.on_scene(id, &s.name)
-                    {
-                        return Ok(Some(f));
-                    }
+        match table.maintain().and_then(|()| pipeline.follow(&mut once)) {
+            Ok(Some(finish)) => return Ok(Some(finish)),
+            Ok(None) => failures = 0,
+            Err(e) => {
+                failures += 1;
+                tracing::warn!("transport: {e} ({failures} in a row)");
+                if failures >= 100 {
+                    return Err(e);
                 }
             }
         }
-        while let Some(m) = plans.receive()? {
+        if let Some(f) = once.as_ref().and_then(|w| w.check(now)) {
+            return Ok(Some(f));
+        }
+    }
+}
+
+/// What the supervisor follows of the pipeline, to print progress and end `--once` runs.
+struct Pipeline {
+    scenes: Subscriber<SceneMsg>,
+    plans: Subscriber<PlanMsg>,
+    executions: Subscriber<ExecutionMsg>,
+    seen_scene: std::cell::Cell<Option<ContentId>>,
+}
+
+impl Pipeline {
+    fn follow(&self, once: &mut Option<OnceWatch>) -> Result<Option<Finish>, TransportError> {
+        while let Some(m) = self.scenes.receive()? {
+            let id = m.scene_id();
+            if self.seen_scene.replace(Some(id)) == Some(id) {
+                continue;
+            }
+            let Ok(s) = m.to_domain() else { continue };
+            say(&format!(
+                "scene `{}` ({id}) on cell/scene: {} layout primitives, {} detections",
+                s.name,
+                s.layout.len(),
+                s.target.len()
+            ));
+            if let Some(f) = once.as_mut().and_then(|w| w.on_scene(id, &s.name)) {
+                return Ok(Some(f));
+            }
+        }
+        while let Some(m) = self.plans.receive()? {
             let Ok(plan) = m.to_domain() else { continue };
             say(&format!(
                 "plan {} for scene {}: {:?}, {} steps, {} rollouts, {:.1} ms",
@@ -342,13 +373,11 @@ fn supervise(
                 plan.rollouts,
                 plan.elapsed_ms
             ));
-            if let Some(w) = &mut once
-                && let Some(f) = w.on_plan(m.plan_id(), &plan)
-            {
+            if let Some(f) = once.as_mut().and_then(|w| w.on_plan(m.plan_id(), &plan)) {
                 return Ok(Some(f));
             }
         }
-        while let Some(m) = executions.receive()? {
+        while let Some(m) = self.executions.receive()? {
             let Ok(e) = m.to_domain() else { continue };
             if e.outcome != copycell_model::Outcome::Started {
                 say(&format!(
@@ -360,14 +389,10 @@ fn supervise(
                     e.detail
                 ));
             }
-            if let Some(w) = &mut once
-                && let Some(f) = w.on_execution(&e)
-            {
+            if let Some(f) = once.as_mut().and_then(|w| w.on_execution(&e)) {
                 return Ok(Some(f));
             }
         }
-        if let Some(f) = once.as_ref().and_then(|w| w.check(now)) {
-            return Ok(Some(f));
-        }
+        Ok(None)
     }
 }

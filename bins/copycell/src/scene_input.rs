@@ -33,14 +33,17 @@ pub enum SceneInputError {
 /// detections) and writes the scene into the inbox, atomically.
 pub fn prepare(path: &Path, config: &CellConfig, bin_dir: &Path) -> Result<PreparedScene, SceneInputError> {
     let scene_json = if path.is_dir() { path.join("scene.json") } else { path.to_path_buf() };
+    let max_bytes = config.perception.max_input_bytes;
     let scene = if scene_json.is_file() {
-        read_scene(&scene_json).map_err(|e| SceneInputError::Bad(e.to_string()))?
+        read_scene(&scene_json, max_bytes).map_err(|e| SceneInputError::Bad(e.to_string()))?
     } else if path.is_dir() {
         convert_folder(path, config, bin_dir)?
     } else {
         return Err(SceneInputError::Bad(format!("{}: no such scene file or folder", path.display())));
     };
-    let file_name = format!("{}-{}.json", scene.name, scene.id());
+    // Named by id and time, never by the scene's own name: unique per run, so that this
+    // run's `rejected/<file>.error` cannot be an older run's.
+    let file_name = format!("scene-{}-{}.json", scene.id(), unix_ms());
     let inbox = config.inbox_dir();
     write_atomic(&inbox.join(format!(".{file_name}.tmp")), scene.to_json_string().as_bytes())
         .and_then(|_| std::fs::rename(inbox.join(format!(".{file_name}.tmp")), inbox.join(&file_name)))
@@ -48,9 +51,20 @@ pub fn prepare(path: &Path, config: &CellConfig, bin_dir: &Path) -> Result<Prepa
     Ok(PreparedScene { scene, file_name })
 }
 
-fn read_scene(path: &Path) -> Result<Scene, FileError> {
+fn read_scene(path: &Path, max_bytes: u64) -> Result<Scene, FileError> {
+    let len = std::fs::metadata(path).map_err(|e| FileError::io(path, &e))?.len();
+    if len > max_bytes {
+        return Err(InputError::whole(format!(
+            "the file is {len} bytes, more than the {max_bytes} allowed (perception.max_input_bytes)"
+        ))
+        .in_file(path));
+    }
     let text = std::fs::read_to_string(path).map_err(|e| FileError::io(path, &e))?;
     Scene::from_json_str(&text).map_err(|e| e.in_file(path))
+}
+
+fn unix_ms() -> u128 {
+    std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_millis()).unwrap_or(0)
 }
 
 fn convert_folder(dir: &Path, config: &CellConfig, bin_dir: &Path) -> Result<Scene, SceneInputError> {
@@ -106,7 +120,7 @@ fn convert_folder(dir: &Path, config: &CellConfig, bin_dir: &Path) -> Result<Sce
         Some(2) => return Err(SceneInputError::Bad(stderr)),
         _ => return Err(SceneInputError::Failed(format!("perception convert failed: {stderr}"))),
     }
-    let scene = read_scene(&out).map_err(|e| SceneInputError::Failed(e.to_string()));
+    let scene = read_scene(&out, config.perception.max_input_bytes).map_err(|e| SceneInputError::Failed(e.to_string()));
     let _ = std::fs::remove_file(&out);
     scene
 }

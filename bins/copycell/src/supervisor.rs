@@ -60,6 +60,8 @@ struct Managed {
     last_exit: Option<ExitInfo>,
     last_error: String,
     sink: Option<LogSink>,
+    /// The threads copying the current run's stdout and stderr into the log.
+    pumps: Vec<std::thread::JoinHandle<()>>,
 }
 
 /// Something that happened to a child, for the terminal and for `--once`.
@@ -71,6 +73,20 @@ pub enum Event {
 }
 
 impl Managed {
+    /// Lets the log threads copy the last lines of an exited run (its pipes are closed, so
+    /// they end at once; one held open by a stray grandchild is left after 200 ms).
+    fn finish_pumps(&mut self) {
+        let deadline = Instant::now() + Duration::from_millis(200);
+        while self.pumps.iter().any(|t| !t.is_finished()) && Instant::now() < deadline {
+            std::thread::sleep(Duration::from_millis(2));
+        }
+        for pump in std::mem::take(&mut self.pumps) {
+            if pump.is_finished() {
+                let _ = pump.join();
+            }
+        }
+    }
+
     /// Stops restarting this process, for `reason`.
     fn give_up(&mut self, reason: String, exit_code: Option<i32>) -> Event {
         self.state = State::GivenUp;
@@ -79,6 +95,8 @@ impl Managed {
     }
 }
 
+/// Runs the cell's processes. Use it from one long-lived thread (the main thread): its
+/// children get SIGTERM when the thread that spawned them ends (`PR_SET_PDEATHSIG`).
 pub struct Supervisor {
     procs: Vec<Managed>,
     policy: RestartPolicy,
@@ -117,6 +135,7 @@ impl Supervisor {
                     last_exit: None,
                     last_error,
                     sink: None,
+                    pumps: Vec::new(),
                 }
             })
             .collect();
@@ -150,6 +169,7 @@ impl Supervisor {
                         events.push(Event::Exited { name: p.spec.name, exit });
                         p.last_exit = Some(exit);
                         p.pid = None;
+                        p.finish_pumps();
                         self.changed = true;
                         if exit.code == Some(BAD_INPUT_EXIT) {
                             let reason = "exited with code 2 (bad configuration or input, see its log): not restarted";
@@ -242,10 +262,10 @@ impl Supervisor {
         let pid = child.id();
         if let Some(sink) = &p.sink {
             if let Some(out) = child.stdout.take() {
-                sink.pump(out);
+                p.pumps.push(sink.pump(out));
             }
             if let Some(err) = child.stderr.take() {
-                sink.pump(err);
+                p.pumps.push(sink.pump(err));
             }
         }
         p.pid = Some(pid);
@@ -263,6 +283,7 @@ impl Supervisor {
                     let exit = stop_child(p.spec.name, &mut child, stop_grace, term_grace);
                     p.last_exit = exit;
                     p.pid = None;
+                    p.finish_pumps();
                     self.changed = true;
                 }
                 State::NotBuilt => p.state = State::NotBuilt,
