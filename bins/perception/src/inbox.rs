@@ -24,6 +24,8 @@ pub struct Inbox {
     rejected: PathBuf,
     settle: Duration,
     seen: HashMap<PathBuf, (Signature, Instant)>,
+    /// Entries taken but not movable out of the inbox: not taken again until they change.
+    stuck: HashMap<PathBuf, Signature>,
 }
 
 impl Inbox {
@@ -31,7 +33,7 @@ impl Inbox {
         for d in [&dir, &accepted, &rejected] {
             std::fs::create_dir_all(d)?;
         }
-        Ok(Inbox { dir, accepted, rejected, settle, seen: HashMap::new() })
+        Ok(Inbox { dir, accepted, rejected, settle, seen: HashMap::new(), stuck: HashMap::new() })
     }
 
     pub fn dir(&self) -> &Path {
@@ -52,6 +54,9 @@ impl Inbox {
             }
             let Some(sig) = signature(&path) else { continue };
             present.push(path.clone());
+            if self.stuck.get(&path) == Some(&sig) {
+                continue;
+            }
             match self.seen.get(&path) {
                 Some((old, since)) if *old == sig => {
                     if now.duration_since(*since) >= self.settle {
@@ -64,26 +69,41 @@ impl Inbox {
             }
         }
         self.seen.retain(|p, _| present.contains(p));
+        self.stuck.retain(|p, _| present.contains(p));
         ready.sort();
         ready
     }
 
     /// Moves a taken entry to `accepted/`.
     pub fn accept(&mut self, entry: &Path) -> std::io::Result<PathBuf> {
-        self.seen.remove(entry);
-        let dest = unique_destination(&self.accepted, entry);
-        std::fs::rename(entry, &dest)?;
-        Ok(dest)
+        let accepted = self.accepted.clone();
+        self.move_out(entry, &accepted)
     }
 
     /// Moves a bad entry to `rejected/` and writes `<name>.error` beside it.
     pub fn reject(&mut self, entry: &Path, reason: &str) -> std::io::Result<PathBuf> {
-        self.seen.remove(entry);
-        let dest = unique_destination(&self.rejected, entry);
-        std::fs::rename(entry, &dest)?;
+        let rejected = self.rejected.clone();
+        let dest = self.move_out(entry, &rejected)?;
         let mut error = dest.clone().into_os_string();
         error.push(".error");
         copycell_config::durable::write_atomic(Path::new(&error), format!("{reason}\n").as_bytes())?;
+        Ok(dest)
+    }
+}
+
+impl Inbox {
+    /// Moves `entry` into `dir` (re-created if someone removed it). If it cannot be moved,
+    /// it is remembered so that it is not taken again while it stays as it is.
+    fn move_out(&mut self, entry: &Path, dir: &Path) -> std::io::Result<PathBuf> {
+        self.seen.remove(entry);
+        let dest = unique_destination(dir, entry);
+        let moved = std::fs::create_dir_all(dir).and_then(|()| std::fs::rename(entry, &dest));
+        if let Err(e) = moved {
+            if let Some(sig) = signature(entry) {
+                self.stuck.insert(entry.to_path_buf(), sig);
+            }
+            return Err(e);
+        }
         Ok(dest)
     }
 }
@@ -169,6 +189,28 @@ mod tests {
     }
 
     #[test]
+    fn an_entry_that_cannot_be_moved_is_not_taken_again_until_it_changes() {
+        let root = temp();
+        let mut inbox =
+            Inbox::new(root.join("inbox"), root.join("accepted"), root.join("rejected"), Duration::ZERO).unwrap();
+        let entry = inbox.dir().join("stuck.json");
+        std::fs::write(&entry, "{}").unwrap();
+        // A file where the folder should be: the move fails.
+        std::fs::remove_dir_all(root.join("accepted")).unwrap();
+        std::fs::write(root.join("accepted"), "not a folder").unwrap();
+        let t0 = Instant::now();
+        inbox.ready(t0);
+        assert_eq!(inbox.ready(t0), vec![entry.clone()]);
+        assert!(inbox.accept(&entry).is_err());
+        inbox.ready(t0);
+        assert!(inbox.ready(t0).is_empty(), "not taken again as it is");
+        std::fs::write(&entry, "{\"changed\": 1}").unwrap();
+        inbox.ready(t0);
+        assert_eq!(inbox.ready(t0), vec![entry], "taken again once it changed");
+        std::fs::remove_dir_all(root).unwrap();
+    }
+
+    #[test]
     fn rejects_with_an_error_file_and_never_overwrites() {
         let root = temp();
         let mut inbox =
@@ -183,8 +225,9 @@ mod tests {
         }
         assert!(root.join("rejected/bad.csv").exists() && root.join("rejected/bad.csv.1").exists());
         std::fs::write(inbox.dir().join("ok.json"), "{}").unwrap();
+        std::fs::remove_dir_all(root.join("accepted")).unwrap();
         inbox.accept(&inbox.dir().join("ok.json")).unwrap();
-        assert!(root.join("accepted/ok.json").exists());
+        assert!(root.join("accepted/ok.json").exists(), "accepted/ is re-created");
         std::fs::remove_dir_all(root).unwrap();
     }
 }
