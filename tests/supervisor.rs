@@ -79,9 +79,14 @@ fn ctrl_c_stops_every_process_and_leaves_no_shared_memory() {
     let pid = {
         let node = cell.node("test");
         let table = node.subscriber(&SUPERVISOR).unwrap();
-        wait_for(TIMEOUT, "perception running", || {
+        let scenes = node.subscriber(&SCENE).unwrap();
+        let pid = wait_for(TIMEOUT, "perception running", || {
             process(&table, "perception").filter(|p| p.alive).and_then(|p| p.pid)
-        })
+        });
+        // Perception is fully up (its signal handling too) once it has published a scene.
+        cell.drop_into_inbox("up.json", scene_json("up").as_bytes());
+        wait_for(TIMEOUT, "a scene from perception", || scenes.receive().unwrap().map(|_| ()));
+        pid
     };
     assert!(!cell.shm_files().is_empty(), "a running cell has shared memory");
     let mut supervisor = cell.take(sup);
@@ -172,8 +177,12 @@ fn operator_commands_get_plain_answers() {
         let table = node.subscriber(&SUPERVISOR).unwrap();
         wait_for(TIMEOUT, "perception running", || process(&table, "perception").filter(|p| p.alive));
     }
-    let out = cell.command("copycell").arg("pause").arg("--config").arg(&cell.config_path).output().unwrap();
-    let text = String::from_utf8_lossy(&out.stdout);
+    // Alive in the table comes before serving: ask until perception has its server up.
+    let (out, text) = wait_for(TIMEOUT, "perception answering", || {
+        let out = cell.command("copycell").arg("pause").arg("--config").arg(&cell.config_path).output().unwrap();
+        let text = String::from_utf8_lossy(&out.stdout).into_owned();
+        text.contains("perception: not handled").then_some((out, text))
+    });
     assert!(text.contains("perception: not handled: perception ingests scenes and has no build to pause"), "{text}");
     assert!(text.contains("planner: not running (not built yet"), "{text}");
     assert_eq!(out.status.code(), Some(1), "nobody paused anything: {text}");

@@ -11,6 +11,10 @@ use nalgebra::{Isometry3, Translation3};
 
 use crate::input_file::EstimateFile;
 
+/// More kept estimates than this in one file is not an image of a stack (and merging them,
+/// pairwise, would take too long).
+pub const MAX_ESTIMATES: usize = 4096;
+
 /// What the scene is built with besides the estimates.
 #[derive(Clone, Debug)]
 pub struct IngestSettings {
@@ -171,6 +175,12 @@ pub fn world_estimates(
     };
 
     let mut kept = Vec::with_capacity(raw.len());
+    let used = raw.iter().filter(|r| r.score >= threshold).count();
+    if used > MAX_ESTIMATES {
+        return Err(InputError::whole(format!(
+            "{used} estimates score at least {threshold}; one image holds at most {MAX_ESTIMATES} (is this the right file?)"
+        )));
+    }
     for r in raw.into_iter().filter(|r| r.score >= threshold) {
         let found = match r.label {
             Label::BopId(id) => library.by_bop_id(id),
@@ -249,12 +259,13 @@ pub fn detections(estimates: &[WorldEstimate]) -> Vec<Detection> {
 /// Layout primitives with stable ids: the file's ids, else `L0`, `L1`, … in file order.
 pub fn layout(estimates: &[WorldEstimate]) -> Result<Vec<LayoutPrimitive>, InputError> {
     let mut out: Vec<LayoutPrimitive> = Vec::with_capacity(estimates.len());
+    let mut ids = std::collections::HashMap::with_capacity(estimates.len());
     for (i, e) in estimates.iter().enumerate() {
         let id = match e.id {
             Some(id) => id,
             None => Name::new(&format!("L{i}")).map_err(|r| InputError::field(format!("{}.id", e.origin), r))?,
         };
-        if let Some(prev) = out.iter().position(|p| p.id == id) {
+        if let Some(prev) = ids.insert(id, i) {
             return Err(InputError::field(
                 format!("{}.id", e.origin),
                 format!("layout id `{id}` is used twice (also by {})", estimates[prev].origin),
@@ -394,6 +405,14 @@ mod tests {
         assert!(err.reason.contains("used twice"), "{err}");
         let err = layout(&[est(Some("L1")), est(None)]).unwrap_err();
         assert!(err.reason.contains("`L1`"), "{err}");
+    }
+
+    #[test]
+    fn refuses_files_with_more_estimates_than_an_image_holds() {
+        let row = format!("1,1,7,0.99,{DOWN},0 0 985,-1\n");
+        let err = estimates(&row.repeat(MAX_ESTIMATES + 1), 0.95).unwrap_err();
+        assert!(err.reason.contains("at most 4096"), "{err}");
+        assert_eq!(estimates(&row.repeat(MAX_ESTIMATES + 1), 0.999).unwrap().len(), 0, "weak estimates do not count");
     }
 
     #[test]

@@ -2,7 +2,9 @@
 //!
 //! Every shared-memory file of an instance starts with its prefix, and its state lives in
 //! `var/<prefix>/`, so two cells (or two tests) never share a file. A prefix is
-//! `[a-z0-9_]+` ending in `_`.
+//! `[a-z0-9_]+` ending in `_`. The trailing `_` keeps `cell_` apart from `cella_`, but
+//! not from `cell_b_`: prefixes in use on one machine must not start one another (the
+//! tests use `cct` + 12 hex digits + `_`, all one length).
 
 use std::fmt;
 
@@ -24,7 +26,7 @@ impl Prefix {
             return Err(format!("`{}` contains {c:?}; a prefix is [a-z0-9_]+ ending in `_`", value.escape_debug()));
         }
         if !value.ends_with('_') {
-            return Err(format!("`{value}` must end in `_`, so that no prefix is the start of another's files"));
+            return Err(format!("`{value}` must end in `_`, which keeps its files apart from those of longer names"));
         }
         Ok(Prefix(value.to_owned()))
     }

@@ -49,7 +49,8 @@ mod tests {
         assert_ne!(a, ContentId::of(&("arch", 6)));
         assert_eq!(ContentId::parse(&a.to_string()), Some(a));
         assert_eq!(ContentId::parse("xyz"), None);
-        // Pinned: ids must not change between releases, or restarts would replan.
-        assert_eq!(ContentId::of(&"copycell").to_string(), ContentId::of(&"copycell").to_string());
+        // Pinned (SHA-256 of the JSON `"copycell"`, computed independently): ids must not
+        // change between releases, or a restart after an upgrade would replan.
+        assert_eq!(ContentId::of(&"copycell").to_string(), "a0a95e4321f0c7ee");
     }
 }

@@ -3,6 +3,8 @@
 //! A primitive is a box whose own frame sits at the box centre; `size` is its full extent
 //! along its own x, y and z. `bop_obj_id` maps a pose estimator's label onto a type.
 
+use std::collections::HashMap;
+
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
@@ -47,6 +49,8 @@ pub struct LibraryEntryJson {
 #[derive(Clone, Debug, PartialEq, Default)]
 pub struct Library {
     types: Vec<PrimitiveType>,
+    by_name: HashMap<Name, usize>,
+    by_bop_id: HashMap<u32, usize>,
 }
 
 impl Library {
@@ -55,6 +59,8 @@ impl Library {
         if types.is_empty() {
             return Err(InputError::whole("the library is empty: it must list at least one primitive type"));
         }
+        let mut by_name = HashMap::with_capacity(types.len());
+        let mut by_bop_id = HashMap::new();
         for (i, t) in types.iter().enumerate() {
             let at = |f: &str| format!("[{i}].{f}");
             for (axis, v) in t.size.iter().enumerate() {
@@ -64,14 +70,14 @@ impl Library {
             if !t.model_center.iter().all(|v| v.is_finite()) {
                 return Err(InputError::field(at("model_center"), "has a value that is not finite"));
             }
-            if let Some(j) = types[..i].iter().position(|o| o.name == t.name) {
+            if let Some(j) = by_name.insert(t.name, i) {
                 return Err(InputError::field(
                     at("type"),
                     format!("type `{}` is listed twice (also at [{j}])", t.name),
                 ));
             }
             if let Some(id) = t.bop_obj_id
-                && let Some(j) = types[..i].iter().position(|o| o.bop_obj_id == Some(id))
+                && let Some(j) = by_bop_id.insert(id, i)
             {
                 return Err(InputError::field(
                     at("bop_obj_id"),
@@ -79,7 +85,7 @@ impl Library {
                 ));
             }
         }
-        Ok(Library { types })
+        Ok(Library { types, by_name, by_bop_id })
     }
 
     /// Builds a library from its file entries.
@@ -118,11 +124,12 @@ impl Library {
     }
 
     pub fn get(&self, name: &str) -> Option<&PrimitiveType> {
-        self.types.iter().find(|t| t.name == *name)
+        let name = Name::new(name).ok()?;
+        self.by_name.get(&name).map(|i| &self.types[*i])
     }
 
     pub fn by_bop_id(&self, obj_id: u32) -> Option<&PrimitiveType> {
-        self.types.iter().find(|t| t.bop_obj_id == Some(obj_id))
+        self.by_bop_id.get(&obj_id).map(|i| &self.types[*i])
     }
 
     /// Resolves a CosyPose label (`obj_000007`) through the BOP ids, else as a type name.

@@ -101,7 +101,15 @@ pub fn proper_rotation(m: &Matrix3<f64>) -> Result<Rotation3<f64>, String> {
     if det < 0.0 {
         return Err(format!("the rotation is a reflection (determinant {det:.4}), not a proper rotation"));
     }
-    Ok(if off <= 1e-12 { Rotation3::from_matrix_unchecked(*m) } else { Rotation3::from_matrix(m) })
+    if off <= 1e-12 {
+        return Ok(Rotation3::from_matrix_unchecked(*m));
+    }
+    // Gram-Schmidt: closed form, no iteration that could fail to converge, and within the
+    // matrix's own deviation (≤ 1e-3) of it.
+    let x = m.column(0).normalize();
+    let y = (m.column(1) - x * x.dot(&m.column(1))).normalize();
+    let z = x.cross(&y);
+    Ok(Rotation3::from_matrix_unchecked(Matrix3::from_columns(&[x, y, z])))
 }
 
 /// A rotation from a 3×3 matrix that must be proper (see [`proper_rotation`]).

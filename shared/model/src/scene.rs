@@ -81,9 +81,10 @@ impl Scene {
         if self.layout.is_empty() {
             return Err(InputError::field("layout", "is empty: there is nothing to build with"));
         }
+        let mut ids = std::collections::HashMap::with_capacity(self.layout.len());
         for (i, p) in self.layout.iter().enumerate() {
             let at = format!("layout[{i}]");
-            if let Some(j) = self.layout[..i].iter().position(|o| o.id == p.id) {
+            if let Some(j) = ids.insert(p.id, i) {
                 return Err(InputError::field(
                     format!("{at}.id"),
                     format!("id `{}` is used twice (also layout[{j}])", p.id),

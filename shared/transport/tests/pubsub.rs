@@ -119,10 +119,11 @@ fn big_messages_travel_and_files_go_away_with_the_nodes() {
         })
         .unwrap();
         assert_eq!(sub.receive().unwrap().unwrap().scene_id, 42);
-        let files = cleanup::files(&iso.config);
-        assert!(!files.is_empty());
-        eprintln!("files while running: {files:#?}");
+        assert!(cleanup::files(&iso.config).len() > 5, "data segments, services and nodes exist while running");
     }
+    // Dropping the nodes removes everything but the prefix's 16-byte global record, which
+    // stays until the instance is cleaned up.
     let left = cleanup::files(&iso.config);
-    eprintln!("files after drop: {left:#?}");
+    assert_eq!(left.len(), 1, "{left:#?}");
+    assert!(left[0].to_string_lossy().ends_with(".global_mgmt"), "{left:#?}");
 }
