@@ -186,4 +186,13 @@ fn operator_commands_get_plain_answers() {
     assert!(text.contains("perception: not handled: perception ingests scenes and has no build to pause"), "{text}");
     assert!(text.contains("planner: not running (not built yet"), "{text}");
     assert_eq!(out.status.code(), Some(1), "nobody paused anything: {text}");
+
+    // A second supervisor of the same instance refuses to start a second cell.
+    let out = cell.command("copycell").arg("up").arg("--config").arg(&cell.config_path).output().unwrap();
+    assert_eq!(out.status.code(), Some(1));
+    assert!(
+        String::from_utf8_lossy(&out.stderr).contains("already running"),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
 }

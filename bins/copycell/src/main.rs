@@ -80,6 +80,9 @@ struct ControlArgs {
     timeout_ms: u64,
 }
 
+/// The supervisor's node name; operator commands use other names.
+const SUPERVISOR_NODE: &str = "copycell";
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let (command, args) = match cli.command {
@@ -162,6 +165,11 @@ fn up(args: UpArgs) -> ExitCode {
         Err(code) => return code,
     };
     init_logging("copycell", &config.log.level);
+    // One supervisor per instance: a second would start a second copy of every process.
+    if let Some((_, pid)) = cleanup::alive_nodes(&ice).into_iter().find(|(name, _)| name == SUPERVISOR_NODE) {
+        eprintln!("error: a cell is already running under prefix `{}` (copycell up, pid {pid})", config.prefix);
+        return ExitCode::from(exit::FAILED);
+    }
     if let Err(e) =
         copycell_config::durable::create_dirs(&[&config.inbox_dir(), &config.log_dir(), &config.state_dir()])
     {
@@ -275,7 +283,7 @@ fn supervise(
     stop: &AtomicBool,
     mut once: Option<OnceWatch>,
 ) -> Result<Option<Finish>, TransportError> {
-    let node = CellNode::new("copycell", ice, SignalHandling::Own)?;
+    let node = CellNode::new(SUPERVISOR_NODE, ice, SignalHandling::Own)?;
     let mut table = node.publisher(&SUPERVISOR)?;
     let pipeline = Pipeline {
         scenes: node.subscriber(&SCENE)?,

@@ -61,8 +61,26 @@ pub fn remove_all(config: &Config) -> Vec<PathBuf> {
     found
 }
 
+/// The processes with a live node under the instance's prefix: (node name, pid).
+pub fn alive_nodes(config: &Config) -> Vec<(String, i32)> {
+    use iceoryx2::node::NodeView;
+    use iceoryx2::prelude::{CallbackProgression, Node, NodeState};
+    let mut alive = Vec::new();
+    let _ = Node::<crate::Ipc>::list(config, |state| {
+        if let NodeState::Alive(view) = &state
+            && let Some(details) = view.details()
+        {
+            alive.push((details.name().to_string(), details.process_id().value()));
+        }
+        CallbackProgression::Continue
+    });
+    alive
+}
+
 /// Removes the instance's files if no node of the instance is alive (dead nodes are
 /// cleaned up first). Returns the files removed, or `None` if a node is still alive.
+/// A node created between the check and the removal would lose its files: call this
+/// only when the instance is meant to be down (the supervisor, after its last child).
 pub fn remove_if_unused(config: &Config) -> Option<Vec<PathBuf>> {
     use iceoryx2::prelude::{CallbackProgression, Node, NodeState};
     let mut alive = 0;
