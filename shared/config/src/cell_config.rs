@@ -572,14 +572,9 @@ fn at_least(key: &str, v: u64, min: u64) -> Result<u64, InputError> {
 mod tests {
     use super::*;
 
-    /// A config folder with the files `cell.toml` points at.
+    /// The repository's config folder: it has the files `MINIMAL` points at.
     fn folder() -> PathBuf {
-        let dir = std::env::temp_dir().join(format!("copycell-config-test-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap();
-        for f in ["iceoryx2.toml", "objects.toml", "target.json", "layout.json"] {
-            std::fs::write(dir.join(f), "").unwrap();
-        }
-        dir
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config")
     }
 
     const MINIMAL: &str = r#"
@@ -588,8 +583,8 @@ prefix = "cc_unit_"
 
 [perception]
 library = "objects.toml"
-target_camera = "target.json"
-layout_camera = "layout.json"
+target_camera = "demo/target-camera.json"
+layout_camera = "demo/layout-camera.json"
 "#;
 
     fn load(text: &str) -> Result<CellConfig, FileError> {
