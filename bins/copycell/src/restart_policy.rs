@@ -65,11 +65,6 @@ impl RestartTracker {
         self.restarts.push_back(now);
         Decision::RestartAfter(backoff)
     }
-
-    /// Restarts within the current window.
-    pub fn recent(&self) -> usize {
-        self.restarts.len()
-    }
 }
 
 #[cfg(test)]

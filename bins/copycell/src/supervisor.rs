@@ -316,10 +316,6 @@ impl Supervisor {
     pub fn take_changed(&mut self) -> bool {
         std::mem::take(&mut self.changed)
     }
-
-    pub fn pid_of(&self, name: &str) -> Option<u32> {
-        self.procs.iter().find(|p| p.spec.name == name).and_then(|p| p.pid)
-    }
 }
 
 impl Drop for Supervisor {

@@ -14,7 +14,7 @@ use copycell_model::{ControlCommand, ControlOutcome, FileError, InputError, Libr
 use crate::convert::{convert, scene_folder_files};
 use crate::inbox::Inbox;
 use crate::ingest::IngestSettings;
-use crate::input_file::{EstimateFile, read_estimates, read_text};
+use crate::input_file::{EstimateFile, read_estimates};
 use crate::library_file::load_library;
 
 pub struct Perception {
@@ -143,17 +143,8 @@ impl Perception {
         }
     }
 
-    pub fn library(&self) -> &Library {
-        &self.library
-    }
-
     pub fn inbox_dir(&self) -> &Path {
         self.inbox.dir()
-    }
-
-    /// Reads a text input with this process's size limit.
-    pub fn read_text(&self, path: &Path) -> Result<String, FileError> {
-        read_text(path, self.max_bytes)
     }
 }
 

@@ -87,10 +87,6 @@ pub const CONTROL: ControlChannel = ControlChannel {
     _types: PhantomData,
 };
 
-/// Every pub/sub channel name, for tools that list or clean them.
-pub const ALL_PUBSUB: [&str; 6] =
-    [SCENE.name, PLAN.name, ROBOT_COMMAND.name, ROBOT_STATE.name, EXECUTION.name, SUPERVISOR.name];
-
 #[cfg(test)]
 mod tests {
     use super::*;

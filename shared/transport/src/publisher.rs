@@ -103,11 +103,6 @@ impl<M: Message> Publisher<M> {
     pub fn channel(&self) -> &'static str {
         self.channel
     }
-
-    /// How many messages this publisher has sent.
-    pub fn sent(&self) -> u64 {
-        self.sequence
-    }
 }
 
 /// A failed publish: the caller's fill function, or the transport.
