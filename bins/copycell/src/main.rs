@@ -200,7 +200,7 @@ fn up(args: UpArgs) -> ExitCode {
         say(&format!(
             "scene `{}` ({}): {} layout primitives, {} detections, queued in the inbox",
             p.scene.name,
-            p.scene.id(),
+            p.id,
             p.scene.layout.len(),
             p.scene.target.len()
         ));
@@ -247,7 +247,7 @@ fn up(args: UpArgs) -> ExitCode {
     };
     let once = prepared.as_ref().filter(|_| args.once).map(|p| {
         let rejected = config.rejected_dir().join(format!("{}.error", p.file_name));
-        OnceWatch::new(p.scene.id(), last_stage, rejected, Instant::now() + Duration::from_secs(args.once_timeout_s))
+        OnceWatch::new(p.id, last_stage, rejected, Instant::now() + Duration::from_secs(args.once_timeout_s))
     });
 
     let finish = supervise(&mut sup, &ice, &stop, once);

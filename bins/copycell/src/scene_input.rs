@@ -4,16 +4,18 @@
 //! `perception convert` first, so bad input is reported before the cell starts, and the
 //! scene's id (its content hash) is known for `--once`.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::Command;
 
 use copycell_config::CellConfig;
 use copycell_config::durable::write_atomic;
-use copycell_model::{FileError, InputError, Scene};
+use copycell_model::{ContentId, FileError, InputError, Scene};
 
 /// A scene ready in the inbox.
 pub struct PreparedScene {
     pub scene: Scene,
+    /// The scene's content id, as perception will publish it.
+    pub id: ContentId,
     /// The file's name in the inbox (and later in `accepted/` or `rejected/`).
     pub file_name: String,
 }
@@ -43,12 +45,13 @@ pub fn prepare(path: &Path, config: &CellConfig, bin_dir: &Path) -> Result<Prepa
     };
     // Named by id and time, never by the scene's own name: unique per run, so that this
     // run's `rejected/<file>.error` cannot be an older run's.
-    let file_name = format!("scene-{}-{}.json", scene.id(), unix_ms());
+    let id = scene.id();
+    let file_name = format!("scene-{id}-{}.json", unix_ms());
     let inbox = config.inbox_dir();
     write_atomic(&inbox.join(format!(".{file_name}.tmp")), scene.to_json_string().as_bytes())
         .and_then(|_| std::fs::rename(inbox.join(format!(".{file_name}.tmp")), inbox.join(&file_name)))
         .map_err(|e| SceneInputError::Failed(format!("{}: cannot write the scene: {e}", inbox.display())))?;
-    Ok(PreparedScene { scene, file_name })
+    Ok(PreparedScene { scene, id, file_name })
 }
 
 fn read_scene(path: &Path, max_bytes: u64) -> Result<Scene, FileError> {
@@ -75,41 +78,16 @@ fn convert_folder(dir: &Path, config: &CellConfig, bin_dir: &Path) -> Result<Sce
             perception.display()
         )));
     }
-    let pick = |stem: &str| -> Result<PathBuf, SceneInputError> {
-        ["csv", "json"].iter().map(|ext| dir.join(format!("{stem}.{ext}"))).find(|p| p.is_file()).ok_or_else(|| {
-            SceneInputError::Bad(
-                InputError::whole(format!("a scene folder holds scene.json, or target.csv and layout.csv with their cameras; {stem}.* is missing"))
-                    .in_file(dir)
-                    .to_string(),
-            )
-        })
-    };
-    let camera = |name: &str, default: &Path| {
-        let p = dir.join(name);
-        if p.is_file() { p } else { default.to_path_buf() }
-    };
     let out = config.instance_dir().join(format!(".converted-{}.json", std::process::id()));
-    let name = dir
-        .file_name()
-        .and_then(|n| n.to_str())
-        .filter(|n| copycell_model::library::check_name(n).is_ok())
-        .unwrap_or(&config.perception.scene_name);
+    // Perception knows what a scene folder holds, and names the scene after it.
     let output = Command::new(&perception)
         .arg("convert")
         .arg("--config")
         .arg(&config.source)
         .arg("--library")
         .arg(&config.perception.library)
-        .arg("--target")
-        .arg(pick("target")?)
-        .arg("--target-camera")
-        .arg(camera("target-camera.json", &config.perception.target_camera))
-        .arg("--layout")
-        .arg(pick("layout")?)
-        .arg("--layout-camera")
-        .arg(camera("layout-camera.json", &config.perception.layout_camera))
-        .arg("--name")
-        .arg(name)
+        .arg("--scene")
+        .arg(dir)
         .arg("--out")
         .arg(&out)
         .output()

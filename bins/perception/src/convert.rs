@@ -88,6 +88,44 @@ pub fn scene_folder_files(
     }))
 }
 
+/// Reads a scene file, which must hold an `assembly-scene/1` (a lone detection file is not a
+/// scene: it lacks the other half).
+pub fn read_scene_file(path: &Path, max_bytes: u64) -> Result<Scene, FileError> {
+    match read_estimates(path, max_bytes)? {
+        EstimateFile::Scene(scene) => Ok(*scene),
+        other => Err(InputError::whole(format!(
+            "a lone {} file is not a scene: use an assembly-scene/1 JSON, or a folder holding target.csv and layout.csv (and their cameras)",
+            other.kind()
+        ))
+        .in_file(path)),
+    }
+}
+
+/// Builds the scene of a scene folder (see [`scene_folder_files`]). A folder of
+/// detections is named after the folder when its name is a valid scene name, else
+/// `settings.name`.
+pub fn convert_folder(
+    dir: &Path,
+    library: &Library,
+    settings: &IngestSettings,
+    default_target_camera: &Path,
+    default_layout_camera: &Path,
+    max_bytes: u64,
+) -> Result<Scene, FileError> {
+    match scene_folder_files(dir, default_target_camera, default_layout_camera)? {
+        None => read_scene_file(&dir.join("scene.json"), max_bytes),
+        Some(files) => {
+            let folder_name =
+                dir.file_name().and_then(|n| n.to_str()).filter(|n| copycell_model::library::check_name(n).is_ok());
+            let settings = IngestSettings {
+                name: folder_name.map_or_else(|| settings.name.clone(), str::to_owned),
+                ..settings.clone()
+            };
+            convert(&files, library, &settings, max_bytes)
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -284,7 +284,7 @@ pub fn scene(
     camera: Option<Camera>,
     settings: &IngestSettings,
 ) -> Result<Scene, InputError> {
-    let scene = Scene {
+    Scene {
         name: settings.name.clone(),
         table_z: settings.table_z,
         epsilon_m: settings.epsilon_m,
@@ -292,9 +292,8 @@ pub fn scene(
         layout,
         target,
         camera,
-    };
-    scene.validate()?;
-    Ok(scene)
+    }
+    .validated()
 }
 
 #[cfg(test)]

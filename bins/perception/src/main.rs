@@ -8,7 +8,7 @@ use std::time::{Duration, Instant};
 use clap::{Parser, Subcommand};
 use copycell_messages::SceneMsg;
 use copycell_model::Scene;
-use copycell_perception::convert::{SceneFiles, convert};
+use copycell_perception::convert::{SceneFiles, convert, convert_folder};
 use copycell_perception::ingest::IngestSettings;
 use copycell_perception::library_file::load_library;
 use copycell_perception::service::{Perception, control_reply};
@@ -40,15 +40,19 @@ struct ConvertArgs {
     /// The object library: objects.toml, a JSON array of entries, or models_info.json.
     #[arg(long)]
     library: PathBuf,
+    /// A scene folder instead of the four files: target.csv (or .json), layout.csv (or
+    /// .json) and their cameras (default: cell.toml's), or a scene.json.
+    #[arg(long, conflicts_with_all = ["target", "target_camera", "layout", "layout_camera"])]
+    scene: Option<PathBuf>,
     /// Target detections: BOP CSV, CosyPose predicted_scene.json or assembly-scene/1 (`-`: stdin).
-    #[arg(long)]
-    target: PathBuf,
+    #[arg(long, required_unless_present = "scene")]
+    target: Option<PathBuf>,
     /// camera/1 calibration of the target image.
     #[arg(long)]
     target_camera: Option<PathBuf>,
     /// Layout detections: BOP CSV, CosyPose JSON, assembly-scene/1, or a JSON array of layout entries.
-    #[arg(long)]
-    layout: PathBuf,
+    #[arg(long, required_unless_present = "scene")]
+    layout: Option<PathBuf>,
     /// camera/1 calibration of the layout image (not needed for world-frame JSON).
     #[arg(long)]
     layout_camera: Option<PathBuf>,
@@ -77,6 +81,7 @@ fn main() -> ExitCode {
         Command::Convert(args) => {
             let ConvertArgs {
                 library,
+                scene,
                 target,
                 target_camera,
                 layout,
@@ -102,9 +107,24 @@ fn main() -> ExitCode {
             if let Some(code) = check_settings(&settings) {
                 return code;
             }
-            let files = SceneFiles { target, target_camera, layout, layout_camera };
-            let scene = load_library(&library, defaults.density, defaults.max_bytes)
-                .and_then(|lib| convert(&files, &lib, &settings, defaults.max_bytes));
+            let scene = load_library(&library, defaults.density, defaults.max_bytes).and_then(|lib| {
+                match (scene, target, layout) {
+                    (Some(dir), _, _) => {
+                        // Without a cell.toml, a folder must carry its own cameras.
+                        let (t, l) = defaults
+                            .cameras
+                            .clone()
+                            .unwrap_or_else(|| (dir.join("target-camera.json"), dir.join("layout-camera.json")));
+                        convert_folder(&dir, &lib, &settings, &t, &l, defaults.max_bytes)
+                    }
+                    (None, Some(target), Some(layout)) => {
+                        let files = SceneFiles { target, target_camera, layout, layout_camera };
+                        convert(&files, &lib, &settings, defaults.max_bytes)
+                    }
+                    _ => Err(copycell_model::InputError::whole("give --scene DIR, or --target and --layout")
+                        .in_file(&library)),
+                }
+            });
             match scene {
                 Ok(scene) => write_scene(&scene, out.as_deref()),
                 Err(e) => {
@@ -124,6 +144,8 @@ struct Defaults {
     name: String,
     density: f64,
     max_bytes: u64,
+    /// The configured target and layout cameras, for scene folders without their own.
+    cameras: Option<(PathBuf, PathBuf)>,
 }
 
 /// `convert`'s defaults: from `--config`, else from `config/cell.toml` if it exists, else built in.
@@ -139,6 +161,7 @@ fn defaults(config: Option<&Path>) -> Result<Defaults, ExitCode> {
                 name: c.perception.scene_name,
                 density: c.perception.bop_density_kg_m3,
                 max_bytes: c.perception.max_input_bytes,
+                cameras: Some((c.perception.target_camera, c.perception.layout_camera)),
             }
         }
         None => Defaults {
@@ -148,6 +171,7 @@ fn defaults(config: Option<&Path>) -> Result<Defaults, ExitCode> {
             name: "scene".into(),
             density: 700.0,
             max_bytes: 16 << 20,
+            cameras: None,
         },
     })
 }

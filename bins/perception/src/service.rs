@@ -11,10 +11,9 @@ use copycell_config::durable::write_atomic;
 use copycell_messages::SceneMsg;
 use copycell_model::{ControlCommand, ControlOutcome, FileError, InputError, Library, Scene};
 
-use crate::convert::{convert, scene_folder_files};
+use crate::convert::{convert_folder, read_scene_file};
 use crate::inbox::Inbox;
 use crate::ingest::IngestSettings;
-use crate::input_file::{EstimateFile, read_estimates};
 use crate::library_file::load_library;
 
 pub struct Perception {
@@ -115,32 +114,19 @@ impl Perception {
     /// Turns one inbox entry (a scene file or a scene folder) into a scene that fits a message.
     pub fn take(&self, entry: &Path) -> Result<Scene, FileError> {
         let scene = if entry.is_dir() {
-            match scene_folder_files(entry, &self.target_camera, &self.layout_camera)? {
-                None => self.read_scene_file(&entry.join("scene.json"))?,
-                Some(files) => {
-                    let settings = IngestSettings {
-                        name: stem(entry).unwrap_or_else(|| self.settings.name.clone()),
-                        ..self.settings.clone()
-                    };
-                    convert(&files, &self.library, &settings, self.max_bytes)?
-                }
-            }
+            convert_folder(
+                entry,
+                &self.library,
+                &self.settings,
+                &self.target_camera,
+                &self.layout_camera,
+                self.max_bytes,
+            )?
         } else {
-            self.read_scene_file(entry)?
+            read_scene_file(entry, self.max_bytes)?
         };
         fits_a_message(&scene).map_err(|e| e.in_file(entry))?;
         Ok(scene)
-    }
-
-    fn read_scene_file(&self, path: &Path) -> Result<Scene, FileError> {
-        match read_estimates(path, self.max_bytes)? {
-            EstimateFile::Scene(scene) => Ok(*scene),
-            other => Err(InputError::whole(format!(
-                "a lone {} file is not a scene: drop an assembly-scene/1 JSON, or a folder holding target.csv and layout.csv (and their cameras)",
-                other.kind()
-            ))
-            .in_file(path)),
-        }
     }
 
     pub fn inbox_dir(&self) -> &Path {
@@ -158,9 +144,4 @@ pub fn fits_a_message(scene: &Scene) -> Result<(), InputError> {
     let mut msg = copycell_messages::zeroed_box::<SceneMsg>();
     msg.fill(scene, scene.id())
         .map_err(|e| InputError::whole(format!("the scene does not fit a cell/scene message: {e}")))
-}
-
-fn stem(path: &Path) -> Option<String> {
-    let s = path.file_name()?.to_str()?;
-    copycell_model::library::check_name(s).ok().map(|_| s.to_owned())
 }

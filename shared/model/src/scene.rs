@@ -102,6 +102,12 @@ impl Scene {
         Ok(())
     }
 
+    /// The scene, if [`Scene::validate`] accepts it.
+    pub fn validated(self) -> Result<Scene, InputError> {
+        self.validate()?;
+        Ok(self)
+    }
+
     fn known_type(&self, name: &str) -> Result<(), InputError> {
         match self.library.get(name) {
             Some(_) => Ok(()),
@@ -144,7 +150,7 @@ impl Scene {
             })
             .collect::<Result<Vec<_>, InputError>>()?;
         let camera = json.camera.as_ref().map(|c| Camera::from_json(c).map_err(|e| e.within("camera"))).transpose()?;
-        let scene = Scene {
+        Scene {
             name: json.name.clone(),
             table_z: json.table_z,
             epsilon_m: json.epsilon_m,
@@ -152,9 +158,8 @@ impl Scene {
             layout,
             target,
             camera,
-        };
-        scene.validate()?;
-        Ok(scene)
+        }
+        .validated()
     }
 
     pub fn to_json(&self) -> SceneJson {
