@@ -2,6 +2,7 @@
 
 use std::path::{Path, PathBuf};
 
+use copycell_geometry::Gripper;
 use copycell_model::{FileError, InputError};
 use nalgebra::Vector3;
 use serde::Deserialize;
@@ -46,6 +47,7 @@ pub struct CellConfig {
     pub perception: PerceptionSection,
     pub robot: RobotSection,
     pub planner: PlannerSection,
+    pub gripper: Gripper,
     pub restart: RestartSection,
     pub log: LogSection,
 }
@@ -63,6 +65,8 @@ struct CellToml {
     robot: RobotSection,
     #[serde(default)]
     planner: PlannerSection,
+    #[serde(default)]
+    gripper: Gripper,
     #[serde(default)]
     restart: RestartSection,
     #[serde(default)]
@@ -304,6 +308,20 @@ pub struct PlannerSection {
     /// Guidance favours operators on detected primitives.
     pub guided: bool,
     pub penetration_removal: bool,
+    /// The centre of mass lies at least this far inside every support region (m).
+    pub stability_margin_m: f64,
+    /// A bridge rests on each of its two supports over at least this length (m).
+    pub min_contact_m: f64,
+    /// Coulomb friction between primitives, and with the table, in the exact static check.
+    pub friction: f64,
+    /// Every intermediate structure of the build order must stand, not only the final one.
+    pub check_prefixes: bool,
+    /// Keep the open fingers clear of the primitives already placed.
+    pub gripper_clearance: bool,
+    /// An estimate whose roll or pitch exceeds this is an outlier (degrees).
+    pub max_tilt_deg: f64,
+    /// Once a valid plan exists, stop after this many rollouts without improvement (0: never).
+    pub patience_rollouts: u64,
 }
 
 impl Default for PlannerSection {
@@ -315,6 +333,13 @@ impl Default for PlannerSection {
             reward: Reward::Dense,
             guided: true,
             penetration_removal: true,
+            stability_margin_m: 0.004,
+            min_contact_m: 0.012,
+            friction: 0.5,
+            check_prefixes: true,
+            gripper_clearance: true,
+            max_tilt_deg: 10.0,
+            patience_rollouts: 4000,
         }
     }
 }
@@ -403,6 +428,7 @@ impl CellConfig {
             perception: raw.perception,
             robot: raw.robot,
             planner: raw.planner,
+            gripper: raw.gripper,
             restart: raw.restart,
             log: raw.log,
         };
@@ -464,9 +490,17 @@ impl CellConfig {
         positive("robot.time_scale", r.time_scale)?;
         r.joint_limits.validate()?;
 
-        if self.planner.max_rollouts == 0 {
+        let pl = &self.planner;
+        if pl.max_rollouts == 0 {
             return Err(InputError::field("planner.max_rollouts", "must be at least 1"));
         }
+        non_negative("planner.stability_margin_m", pl.stability_margin_m)?;
+        positive("planner.min_contact_m", pl.min_contact_m)?;
+        non_negative("planner.friction", pl.friction)?;
+        if !(pl.max_tilt_deg.is_finite() && (0.0..=90.0).contains(&pl.max_tilt_deg)) {
+            return Err(InputError::field("planner.max_tilt_deg", format!("{} must lie in [0, 90]", pl.max_tilt_deg)));
+        }
+        self.gripper.check().map_err(|(key, reason)| InputError::field(format!("gripper.{key}"), reason))?;
 
         let s = &self.restart;
         at_least("restart.initial_backoff_ms", s.initial_backoff_ms, 1)?;
@@ -562,6 +596,10 @@ fn finite(key: &str, v: f64) -> Result<f64, InputError> {
 
 fn positive(key: &str, v: f64) -> Result<f64, InputError> {
     copycell_model::input_error::positive(key, v)
+}
+
+fn non_negative(key: &str, v: f64) -> Result<f64, InputError> {
+    if v.is_finite() && v >= 0.0 { Ok(v) } else { Err(InputError::field(key, format!("{v} must be zero or more"))) }
 }
 
 fn at_least(key: &str, v: u64, min: u64) -> Result<u64, InputError> {

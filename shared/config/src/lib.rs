@@ -13,7 +13,8 @@ mod toml_input;
 
 pub use cell_config::{
     BACKEND_ENV, Backend, BuildAreaSection, CellConfig, CellSection, HOST_ENV, JointLimits, LogSection, Overrides,
-    PerceptionSection, PlannerSection, RestartSection, RobotModel, RobotSection, TableSection,
+    PerceptionSection, PlannerSection, RestartSection, Reward, RobotModel, RobotSection, Search, TableSection,
 };
+pub use copycell_geometry::Gripper;
 pub use prefix::{PREFIX_ENV, Prefix};
 pub use toml_input::from_toml;
