@@ -1,5 +1,31 @@
-//! The `planner` process of the cell (see `spec/cell.md`).
+//! The `planner` process of the cell (see `spec/cell.md`), and the method it runs: Chabal et
+//! al., "Assembly Planning from Observations under Physical Constraints" (IROS 2022), made
+//! fast and made safe to build.
 //!
-//! Not built yet: it arrives with issue 3. Until then this crate is an empty library and
-//! there is no `planner` binary, so the supervisor reports the process as not built instead
-//! of starting something that pretends to work.
+//! The method, in the order data flows through it:
+//! - [`problem`]: a validated scene becomes the primitives to place and the detections to match;
+//! - [`strips`]: the STRIPS predicates and operators, with the paper's operator filter;
+//! - [`search`]: Monte-Carlo tree search (or random search) over build orders;
+//! - [`positions`]: the convex problem that recovers every position, with penetration removal;
+//! - [`reward`]: the fraction of detections matched;
+//! - [`stability`]: the exact static check of every intermediate structure;
+//! - [`plan_output`]: the best candidate as an `assembly-plan/1`.
+//!
+//! [`convex`] is the one gateway to clarabel.
+
+pub mod active_set;
+pub mod convex;
+pub mod plan_output;
+pub mod positions;
+pub mod problem;
+pub mod reward;
+pub mod search;
+pub mod settings;
+pub mod stability;
+pub mod strips;
+pub mod suite;
+pub mod synth;
+
+pub use plan_output::solve;
+pub use problem::{Problem, ProblemError};
+pub use settings::{QpForm, Reward, Search, Settings};

@@ -1,0 +1,260 @@
+//! The planning problem read off a scene: the primitives to place, the detections they may
+//! match, and which detections are outliers from the start.
+//!
+//! Primitives of one type are identical boxes, so the search only ever moves the first
+//! unplaced primitive of a type; which detection a primitive matches is part of each operator.
+
+use copycell_geometry::{Grasp, WorldBox, manhattan};
+use copycell_model::{ContentId, Name, Pose, Scene};
+use nalgebra::{Vector2, Vector3};
+
+use crate::settings::Settings;
+
+/// The most primitives, and detections, one problem holds (sets of them are 64-bit masks).
+pub const MAX_PRIMITIVES: usize = 64;
+
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum ProblemError {
+    #[error("layout: {0} primitives; the planner handles at most {MAX_PRIMITIVES}")]
+    TooManyPrimitives(usize),
+    #[error("target: {0} detections; the planner handles at most {MAX_PRIMITIVES}")]
+    TooManyDetections(usize),
+    #[error("layout[{index}] (`{id}`, a {type_name}): the gripper cannot hold it: {reason}")]
+    Ungraspable { index: usize, id: Name, type_name: Name, reason: String },
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct TypeInfo {
+    pub name: Name,
+    /// Full extent along its own x, y, z (m).
+    pub size: Vector3<f64>,
+    pub mass_kg: f64,
+    /// A square footprint: yaw 90° is the same box as yaw 0°.
+    pub square: bool,
+}
+
+impl TypeInfo {
+    /// The half extents along world x and y, and the half height.
+    pub fn half(&self, rotated: bool) -> Vector3<f64> {
+        WorldBox::primitive(&self.size, rotated, Vector3::zeros()).half
+    }
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct Primitive {
+    pub id: Name,
+    pub ty: usize,
+    pub pick: Pose,
+}
+
+/// A detection kept for matching.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Target {
+    /// Its index in `scene.target`.
+    pub index: usize,
+    pub ty: usize,
+    pub position: Vector3<f64>,
+    /// Its yaw, snapped to the Manhattan set.
+    pub rotated: bool,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct Problem {
+    pub scene_id: ContentId,
+    pub table_z: f64,
+    pub epsilon_m: f64,
+    pub types: Vec<TypeInfo>,
+    pub prims: Vec<Primitive>,
+    pub targets: Vec<Target>,
+    /// Indices into `scene.target` of tilted estimates, never matched.
+    pub outliers: Vec<usize>,
+    /// The primitives of each type, in layout order.
+    pub prims_of_type: Vec<Vec<u8>>,
+    /// Where an inferred primitive with nothing to pull it goes: the detections' centroid.
+    pub anchor: Vector2<f64>,
+    /// At most this many targets can be matched by any plan (see [`Problem::matchable_bound`]).
+    pub matchable: usize,
+}
+
+impl Problem {
+    pub fn new(scene: &Scene, settings: &Settings) -> Result<Problem, ProblemError> {
+        if scene.layout.len() > MAX_PRIMITIVES {
+            return Err(ProblemError::TooManyPrimitives(scene.layout.len()));
+        }
+        if scene.target.len() > MAX_PRIMITIVES {
+            return Err(ProblemError::TooManyDetections(scene.target.len()));
+        }
+        let mut types: Vec<TypeInfo> = Vec::new();
+        let mut prims = Vec::with_capacity(scene.layout.len());
+        for p in &scene.layout {
+            prims.push(Primitive { id: p.id, ty: type_index(&mut types, scene, p.type_name), pick: p.pose });
+        }
+        let mut targets = Vec::new();
+        let mut outliers = Vec::new();
+        let max_tilt = settings.max_tilt_deg.to_radians();
+        for (index, d) in scene.target.iter().enumerate() {
+            let ty = type_index(&mut types, scene, d.type_name);
+            let upright = manhattan::snap(&d.pose.rotation(), &types[ty].size);
+            if upright.tilt_rad > max_tilt {
+                outliers.push(index);
+                continue;
+            }
+            targets.push(Target { index, ty, position: d.pose.position(), rotated: upright.orientation.rotated });
+        }
+        if settings.gripper_clearance {
+            for (index, p) in prims.iter().enumerate() {
+                let t = &types[p.ty];
+                if let Err(e) = Grasp::of(&settings.gripper, &t.size, false) {
+                    return Err(ProblemError::Ungraspable {
+                        index,
+                        id: p.id,
+                        type_name: t.name,
+                        reason: e.to_string(),
+                    });
+                }
+            }
+        }
+        let mut prims_of_type = vec![Vec::new(); types.len()];
+        for (i, p) in prims.iter().enumerate() {
+            prims_of_type[p.ty].push(i as u8);
+        }
+        let anchor = if targets.is_empty() {
+            let sum: Vector2<f64> = prims.iter().map(|p| p.pick.position().xy()).sum();
+            sum / prims.len().max(1) as f64
+        } else {
+            targets.iter().map(|t| t.position.xy()).sum::<Vector2<f64>>() / targets.len() as f64
+        };
+        let mut problem = Problem {
+            scene_id: scene.id(),
+            table_z: scene.table_z,
+            epsilon_m: scene.epsilon_m,
+            types,
+            prims,
+            targets,
+            outliers,
+            prims_of_type,
+            anchor,
+            matchable: 0,
+        };
+        problem.matchable = problem.matchable_bound();
+        Ok(problem)
+    }
+
+    pub fn n(&self) -> usize {
+        self.prims.len()
+    }
+
+    /// The box a target's primitive would occupy at the detected pose.
+    pub fn target_box(&self, t: usize) -> WorldBox {
+        let target = &self.targets[t];
+        WorldBox::primitive(&self.types[target.ty].size, target.rotated, target.position)
+    }
+
+    /// An upper bound on how many targets any plan can match, so that a scene with a false
+    /// positive need not spend its whole budget proving what is certain. A target cannot be
+    /// matched when no stack of the other primitives lifts its type to its height; of the
+    /// rest, each type matches at most as many targets as it has primitives, and of two
+    /// targets whose boxes overlap by more than the tolerance at most one is matched.
+    pub fn matchable_bound(&self) -> usize {
+        let eps = self.epsilon_m;
+        let heights: Vec<f64> = self.prims.iter().map(|p| self.types[p.ty].size.z).collect();
+        let reachable: Vec<usize> = (0..self.targets.len())
+            .filter(|&t| {
+                let target = &self.targets[t];
+                let own = self.types[target.ty].size.z;
+                let bottom = target.position.z - own / 2.0 - self.table_z;
+                // The stack below uses the other primitives; leaving out one of the target's
+                // own type is enough, as heights of one type are equal.
+                let mut skip = true;
+                let others: Vec<f64> = heights
+                    .iter()
+                    .zip(&self.prims)
+                    .filter(|(_, p)| {
+                        let drop = skip && p.ty == target.ty;
+                        if drop {
+                            skip = false;
+                        }
+                        !drop
+                    })
+                    .map(|(h, _)| *h)
+                    .collect();
+                subset_sum_near(&others, bottom, eps)
+            })
+            .collect();
+        let mut excess = 0;
+        for ty in 0..self.types.len() {
+            let count = reachable.iter().filter(|&&t| self.targets[t].ty == ty).count();
+            excess += count.saturating_sub(self.prims_of_type[ty].len());
+        }
+        // A greedy maximal matching of the conflict graph: each edge costs one target.
+        let mut used = vec![false; self.targets.len()];
+        let mut conflicts = 0;
+        for (i, &a) in reachable.iter().enumerate() {
+            for &b in &reachable[i + 1..] {
+                if used[a] || used[b] {
+                    continue;
+                }
+                let (ba, bb) = (self.target_box(a), self.target_box(b));
+                let shrink = |mut w: WorldBox| {
+                    w.half = w.half.map(|h| (h - eps).max(0.0));
+                    w
+                };
+                if shrink(ba).intersects(&shrink(bb), 0.0) {
+                    used[a] = true;
+                    used[b] = true;
+                    conflicts += 1;
+                }
+            }
+        }
+        reachable.len() - excess.max(conflicts)
+    }
+}
+
+/// The index of type `name` in `types`, adding it from the scene's library when new.
+fn type_index(types: &mut Vec<TypeInfo>, scene: &Scene, name: Name) -> usize {
+    if let Some(i) = types.iter().position(|t| t.name == name) {
+        return i;
+    }
+    // Scene::validate guarantees every type is in the library.
+    let t = scene.library.get(name.as_str());
+    let (size, mass_kg) = t.map_or((Vector3::repeat(0.01), 0.01), |t| (t.size, t.mass_kg));
+    types.push(TypeInfo { name, size, mass_kg, square: (size.x - size.y).abs() <= 1e-6 });
+    types.len() - 1
+}
+
+/// Whether some subset of `values` sums to within `tolerance` of `goal`.
+fn subset_sum_near(values: &[f64], goal: f64, tolerance: f64) -> bool {
+    const RESOLUTION: f64 = 1e-4;
+    const MAX_SUMS: usize = 1 << 14;
+    let mut sums: Vec<i64> = vec![0];
+    let key = |v: f64| (v / RESOLUTION).round() as i64;
+    let goal_hi = key(goal + tolerance);
+    for &v in values {
+        let add = key(v);
+        let mut next: Vec<i64> = sums.iter().map(|s| s + add).filter(|&s| s <= goal_hi).collect();
+        next.extend_from_slice(&sums);
+        next.sort_unstable();
+        next.dedup();
+        if next.len() > MAX_SUMS {
+            // Too many to track: assume reachable rather than wrongly ruling a target out.
+            return true;
+        }
+        sums = next;
+    }
+    sums.iter().any(|&s| ((s as f64) * RESOLUTION - goal).abs() <= tolerance + RESOLUTION)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn subset_sums_find_stack_heights() {
+        let h = [0.03, 0.03, 0.06, 0.02];
+        assert!(subset_sum_near(&h, 0.0, 0.005));
+        assert!(subset_sum_near(&h, 0.11, 0.005));
+        assert!(subset_sum_near(&h, 0.14, 0.005));
+        assert!(!subset_sum_near(&h, 0.16, 0.005));
+        assert!(!subset_sum_near(&h, 0.01, 0.005));
+    }
+}

@@ -1,0 +1,51 @@
+//! The reward of a candidate: how many detections its primitives match (the paper's Eq. 3).
+
+use crate::positions::Placement;
+use crate::problem::Problem;
+use crate::settings::Reward;
+use crate::strips::State;
+
+/// Which targets a placed structure matches.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Matches {
+    /// For each target, the primitive that matches it within `epsilon_m`.
+    pub by_target: Vec<Option<u8>>,
+}
+
+impl Matches {
+    pub fn of(problem: &Problem, state: &State, placement: &Placement) -> Matches {
+        let mut by_target = vec![None; problem.targets.len()];
+        for step in &state.steps {
+            if let Some(t) = step.target {
+                let d = (placement.centers[step.prim as usize] - problem.targets[t as usize].position).norm();
+                if d <= problem.epsilon_m {
+                    by_target[t as usize] = Some(step.prim);
+                }
+            }
+        }
+        Matches { by_target }
+    }
+
+    pub fn count(&self) -> usize {
+        self.by_target.iter().filter(|m| m.is_some()).count()
+    }
+
+    /// Dense: the fraction of targets matched. Sparse: 1 only when all are. A scene with no
+    /// target is matched by any valid structure.
+    pub fn reward(&self, kind: Reward) -> f64 {
+        let total = self.by_target.len();
+        if total == 0 {
+            return 1.0;
+        }
+        match kind {
+            Reward::Dense => self.count() as f64 / total as f64,
+            Reward::Sparse => {
+                if self.count() == total {
+                    1.0
+                } else {
+                    0.0
+                }
+            }
+        }
+    }
+}

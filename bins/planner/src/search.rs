@@ -1,0 +1,366 @@
+//! The search over build orders: Monte-Carlo tree search with UCT (the paper's §III-B), or
+//! random search, both evaluating each complete candidate with [`crate::positions::place`]
+//! and scoring it with [`crate::reward`].
+//!
+//! A rollout descends the tree by UCT (C = √2), expands one untried operator, then applies
+//! random operators until every primitive is placed. Its reward is backpropagated. The search
+//! stops at the first valid plan that matches every target that can be matched, when the
+//! rollout budget is spent, when the tree is exhausted, or (with `patience_rollouts`) when the
+//! best plan has not improved for that many rollouts. Candidates that would become the best
+//! plan pass the exact static check first; one that falls is rejected and scores 0.
+//!
+//! Everything random comes from one generator seeded with `seed`, and nothing depends on the
+//! clock unless a time limit is set, so the same inputs give the same plan.
+
+use std::time::Instant;
+
+use rand::rngs::SmallRng;
+use rand::{Rng, SeedableRng};
+
+use crate::positions::{Placement, PlacementError, place};
+use crate::problem::Problem;
+use crate::reward::Matches;
+use crate::settings::{Search, Settings};
+use crate::stability::{self, Stability};
+use crate::strips::{Action, Item, Rules, State, SupportKind};
+
+const UCT_C: f64 = std::f64::consts::SQRT_2;
+
+/// A complete, physically valid candidate.
+#[derive(Clone, Debug)]
+pub struct Candidate {
+    pub state: State,
+    pub placement: Placement,
+    pub matches: Matches,
+}
+
+/// Why the search stopped.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum StopReason {
+    /// Every target that can be matched is.
+    Matched,
+    Budget,
+    TimeLimit,
+    /// Every build order the filter admits was tried.
+    Exhausted,
+    /// No better plan for `patience_rollouts` rollouts.
+    Patience,
+}
+
+/// Counters of one search, for the benchmark and the logs.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Stats {
+    pub rollouts: u64,
+    pub reward_sum: f64,
+    pub infeasible: u64,
+    pub penetrating: u64,
+    pub stability_checks: u64,
+    pub fell: u64,
+    pub solves: u64,
+    pub tree_nodes: usize,
+}
+
+#[derive(Clone, Debug)]
+pub struct Outcome {
+    pub best: Option<Candidate>,
+    pub stats: Stats,
+    pub stop: StopReason,
+    pub elapsed_ms: f64,
+}
+
+/// Runs the configured search on `problem`. `cancel` is polled between rollouts.
+pub fn search(problem: &Problem, settings: &Settings, cancel: &dyn Fn() -> bool) -> Outcome {
+    let started = Instant::now();
+    let mut run = Run {
+        problem,
+        settings,
+        rules: Rules::new(problem, settings),
+        rng: SmallRng::seed_from_u64(settings.seed),
+        best: None,
+        best_at: 0,
+        stats: Stats::default(),
+        scratch: Scratch::default(),
+    };
+    let stop = match settings.search {
+        Search::Mcts => run.mcts(started, cancel),
+        Search::Random => run.random(started, cancel),
+    };
+    Outcome { best: run.best, stats: run.stats, stop, elapsed_ms: started.elapsed().as_secs_f64() * 1e3 }
+}
+
+#[derive(Default)]
+struct Scratch {
+    items: Vec<Item>,
+    actions: Vec<Action>,
+}
+
+struct Node {
+    action: Option<Action>,
+    children: Vec<u32>,
+    /// Operators not expanded yet; `None` until first visited.
+    untried: Option<Vec<Action>>,
+    visits: u32,
+    total: f64,
+    exhausted: bool,
+}
+
+impl Node {
+    fn new(action: Option<Action>) -> Node {
+        Node { action, children: Vec::new(), untried: None, visits: 0, total: 0.0, exhausted: false }
+    }
+}
+
+struct Run<'a> {
+    problem: &'a Problem,
+    settings: &'a Settings,
+    rules: Rules,
+    rng: SmallRng,
+    best: Option<Candidate>,
+    best_at: u64,
+    stats: Stats,
+    scratch: Scratch,
+}
+
+impl Run<'_> {
+    /// Whether the search should stop before the next rollout.
+    fn should_stop(&self, started: Instant, cancel: &dyn Fn() -> bool) -> Option<StopReason> {
+        let s = self.settings;
+        if let Some(best) = &self.best
+            && best.matches.count() >= self.problem.matchable
+        {
+            return Some(StopReason::Matched);
+        }
+        if self.stats.rollouts >= s.max_rollouts || cancel() {
+            return Some(StopReason::Budget);
+        }
+        if s.patience_rollouts > 0 && self.best.is_some() && self.stats.rollouts - self.best_at >= s.patience_rollouts {
+            return Some(StopReason::Patience);
+        }
+        if let Some(limit) = s.time_limit
+            && started.elapsed() >= limit
+        {
+            return Some(StopReason::TimeLimit);
+        }
+        None
+    }
+
+    fn random(&mut self, started: Instant, cancel: &dyn Fn() -> bool) -> StopReason {
+        loop {
+            if let Some(stop) = self.should_stop(started, cancel) {
+                return stop;
+            }
+            let mut state = State::new();
+            self.complete_randomly(&mut state);
+            self.evaluate(state);
+        }
+    }
+
+    fn mcts(&mut self, started: Instant, cancel: &dyn Fn() -> bool) -> StopReason {
+        let mut nodes = vec![Node::new(None)];
+        let mut path: Vec<u32> = Vec::new();
+        loop {
+            if let Some(stop) = self.should_stop(started, cancel) {
+                self.stats.tree_nodes = nodes.len();
+                return stop;
+            }
+            if nodes[0].exhausted {
+                self.stats.tree_nodes = nodes.len();
+                return StopReason::Exhausted;
+            }
+            let mut state = State::new();
+            path.clear();
+            path.push(0);
+            let mut node = 0usize;
+            // Selection and expansion.
+            while !state.is_complete(self.problem) {
+                if nodes[node].untried.is_none() {
+                    let mut actions = Vec::new();
+                    state.actions(self.problem, &self.rules, &mut actions);
+                    nodes[node].untried = Some(actions);
+                }
+                let untried = nodes[node].untried.as_mut().map_or(0, |u| u.len());
+                if untried > 0 {
+                    let pick = {
+                        let list = nodes[node].untried.as_deref().unwrap_or(&[]);
+                        pick_guided(list, self.settings.guided, &mut self.rng)
+                    };
+                    let action = nodes[node].untried.as_mut().map(|u| u.swap_remove(pick));
+                    let Some(action) = action else { break };
+                    let child = nodes.len() as u32;
+                    nodes.push(Node::new(Some(action)));
+                    nodes[node].children.push(child);
+                    state.apply(self.problem, action);
+                    path.push(child);
+                    break;
+                }
+                let parent_visits = nodes[node].visits.max(1) as f64;
+                let chosen =
+                    nodes[node].children.iter().copied().filter(|&c| !nodes[c as usize].exhausted).max_by(|&a, &b| {
+                        uct(&nodes[a as usize], parent_visits).total_cmp(&uct(&nodes[b as usize], parent_visits))
+                    });
+                let Some(child) = chosen else {
+                    // Every child is exhausted: so is this node (marked below).
+                    break;
+                };
+                if let Some(action) = nodes[child as usize].action {
+                    state.apply(self.problem, action);
+                }
+                path.push(child);
+                node = child as usize;
+            }
+            let leaf = *path.last().unwrap_or(&0) as usize;
+            let leaf_is_terminal = state.is_complete(self.problem);
+            let reward = if leaf_is_terminal && nodes[leaf].visits > 0 {
+                // Revisiting an evaluated terminal: its value is known.
+                nodes[leaf].total / nodes[leaf].visits as f64
+            } else {
+                self.complete_randomly(&mut state);
+                self.evaluate(state)
+            };
+            for &p in &path {
+                let n = &mut nodes[p as usize];
+                n.visits += 1;
+                n.total += reward;
+            }
+            if leaf_is_terminal {
+                nodes[leaf].exhausted = true;
+            }
+            // Exhaustion climbs while every option below a node is spent.
+            for &p in path.iter().rev() {
+                let n = &nodes[p as usize];
+                let spent = n.untried.as_ref().is_some_and(|u| u.is_empty())
+                    && n.children.iter().all(|&c| nodes[c as usize].exhausted);
+                if spent || nodes[p as usize].exhausted {
+                    nodes[p as usize].exhausted = true;
+                } else {
+                    break;
+                }
+            }
+        }
+    }
+
+    /// Applies random admissible operators until every primitive is placed. Guided, an
+    /// operator that matches a detection is taken whenever there is one.
+    fn complete_randomly(&mut self, state: &mut State) {
+        let problem = self.problem;
+        while !state.is_complete(problem) {
+            state.items(problem, &mut self.scratch.items);
+            let items = &mut self.scratch.items;
+            shuffle(items, &mut self.rng);
+            let mut chosen = None;
+            if self.settings.guided {
+                for item in items.iter().filter(|i| i.target.is_some()) {
+                    self.scratch.actions.clear();
+                    state.supports_for(problem, &self.rules, *item, None, &mut self.scratch.actions);
+                    if !self.scratch.actions.is_empty() {
+                        chosen = Some(self.scratch.actions[self.rng.random_range(0..self.scratch.actions.len())]);
+                        break;
+                    }
+                }
+            }
+            if chosen.is_none() {
+                let skip_targets = self.settings.guided;
+                'items: for item in items.iter().filter(|i| !(skip_targets && i.target.is_some())) {
+                    let mut kinds = SupportKind::ALL;
+                    shuffle(&mut kinds, &mut self.rng);
+                    for kind in kinds {
+                        self.scratch.actions.clear();
+                        state.supports_for(problem, &self.rules, *item, Some(kind), &mut self.scratch.actions);
+                        if !self.scratch.actions.is_empty() {
+                            chosen = Some(self.scratch.actions[self.rng.random_range(0..self.scratch.actions.len())]);
+                            break 'items;
+                        }
+                    }
+                }
+            }
+            match chosen {
+                Some(action) => state.apply(problem, action),
+                // Cannot happen: an inferred primitive can always go on the table.
+                None => break,
+            }
+        }
+    }
+
+    /// Places, scores and (if it would be the best so far) checks one complete candidate;
+    /// returns the reward to backpropagate.
+    fn evaluate(&mut self, state: State) -> f64 {
+        self.stats.rollouts += 1;
+        if !state.is_complete(self.problem) {
+            return 0.0;
+        }
+        let placement = match place(self.problem, self.settings, &state) {
+            Ok(p) => p,
+            Err(PlacementError::Penetrating) => {
+                self.stats.penetrating += 1;
+                return 0.0;
+            }
+            Err(_) => {
+                self.stats.infeasible += 1;
+                return 0.0;
+            }
+        };
+        self.stats.solves += placement.solves as u64;
+        let matches = Matches::of(self.problem, &state, &placement);
+        let mut reward = matches.reward(self.settings.reward);
+        let improves = self.best.as_ref().is_none_or(|b| matches.count() > b.matches.count());
+        if improves {
+            self.stats.stability_checks += 1;
+            let s = self.settings;
+            match stability::check(self.problem, &state, &placement, s.friction, s.stability_margin_m, s.check_prefixes)
+            {
+                Stability::Stands => {
+                    self.best = Some(Candidate { state, placement, matches });
+                    self.best_at = self.stats.rollouts;
+                }
+                Stability::Falls { .. } => {
+                    self.stats.fell += 1;
+                    reward = 0.0;
+                }
+            }
+        }
+        self.stats.reward_sum += reward;
+        reward
+    }
+}
+
+/// One random rollout from the empty build, as the search's rollouts make them.
+pub fn random_build(problem: &Problem, settings: &Settings, seed: u64) -> State {
+    let mut run = Run {
+        problem,
+        settings,
+        rules: Rules::new(problem, settings),
+        rng: SmallRng::seed_from_u64(seed),
+        best: None,
+        best_at: 0,
+        stats: Stats::default(),
+        scratch: Scratch::default(),
+    };
+    let mut state = State::new();
+    run.complete_randomly(&mut state);
+    state
+}
+
+fn uct(node: &Node, parent_visits: f64) -> f64 {
+    let n = node.visits.max(1) as f64;
+    node.total / n + UCT_C * (parent_visits.ln() / n).sqrt()
+}
+
+/// A random index into `actions`; guided, among those that match a detection if any do.
+fn pick_guided(actions: &[Action], guided: bool, rng: &mut SmallRng) -> usize {
+    if guided {
+        let targeted = actions.iter().filter(|a| a.target.is_some()).count();
+        if targeted > 0 {
+            let k = rng.random_range(0..targeted);
+            return actions.iter().enumerate().filter(|(_, a)| a.target.is_some()).nth(k).map_or(0, |(i, _)| i);
+        }
+    }
+    rng.random_range(0..actions.len())
+}
+
+/// Fisher-Yates, driven by the search's own generator.
+fn shuffle<T>(items: &mut [T], rng: &mut SmallRng) {
+    for i in (1..items.len()).rev() {
+        let j = rng.random_range(0..=i);
+        items.swap(i, j);
+    }
+}

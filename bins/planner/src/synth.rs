@@ -1,0 +1,374 @@
+//! The scene synthesiser: random stable structures built with the planner's own operator
+//! grammar, seen by a simulated calibrated camera, with realistic pose-estimation errors.
+//!
+//! Visibility is decided by casting camera rays at the boxes (parry3d): a primitive is
+//! detected when at least `min_visible_fraction` of its projected area is visible, and even
+//! then missed `miss_rate` of the time. A detection's position gets Gaussian noise, lateral
+//! and along the viewing ray separately (depth is what a monocular estimator gets worst), and
+//! its yaw gets Gaussian noise. False positives and tilted outliers can be added on request.
+
+use copycell_geometry::visibility::visibility;
+use copycell_geometry::{Orientation, WorldBox};
+use copycell_model::{Camera, Detection, LayoutPrimitive, Library, Name, Pose, PrimitiveType, Scene};
+use nalgebra::{IsometryMatrix3, Matrix3, Point3, Rotation3, Translation3, UnitQuaternion, Vector2, Vector3};
+use rand::rngs::SmallRng;
+use rand::{Rng, SeedableRng};
+
+use crate::positions::{Goal, place_towards};
+use crate::problem::Problem;
+use crate::settings::Settings;
+use crate::stability::{self, Stability};
+use crate::strips::{Item, Rules, State, SupportKind};
+
+/// Where the target structures stand, and where the layout lies (world frame, m).
+pub const STRUCTURE_CENTER: Vector2<f64> = Vector2::new(0.5, 0.25);
+const LAYOUT_ORIGIN: Vector2<f64> = Vector2::new(0.25, -0.25);
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct SynthSettings {
+    /// Camera distance from the structure's centre (m).
+    pub distance_m: (f64, f64),
+    /// Camera elevation above the table (degrees).
+    pub elevation_deg: (f64, f64),
+    /// Camera azimuth around the structure, 0° looking along world −x, "in front" (degrees).
+    pub azimuth_deg: (f64, f64),
+    pub min_visible_fraction: f64,
+    pub miss_rate: f64,
+    /// Position noise across the viewing ray (m, σ).
+    pub lateral_sigma_m: f64,
+    /// Position noise along the viewing ray (m, σ).
+    pub depth_sigma_m: f64,
+    pub yaw_sigma_deg: f64,
+    pub false_positives: usize,
+    pub outliers: usize,
+    /// Rays per side of a primitive's projected rectangle when deciding visibility.
+    pub visibility_samples: usize,
+}
+
+impl Default for SynthSettings {
+    fn default() -> Self {
+        SynthSettings {
+            distance_m: (0.55, 0.75),
+            elevation_deg: (20.0, 35.0),
+            azimuth_deg: (-30.0, 30.0),
+            min_visible_fraction: 0.3,
+            miss_rate: 0.03,
+            lateral_sigma_m: 0.0015,
+            depth_sigma_m: 0.003,
+            yaw_sigma_deg: 1.5,
+            false_positives: 0,
+            outliers: 0,
+            visibility_samples: 24,
+        }
+    }
+}
+
+/// One primitive of a target structure as built.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TruthPrim {
+    pub type_name: Name,
+    pub rotated: bool,
+    pub center: Vector3<f64>,
+}
+
+/// A target structure as built, in build order.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Truth {
+    pub prims: Vec<TruthPrim>,
+}
+
+/// Where a detection came from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Source {
+    /// A visible primitive of the truth (its index).
+    Seen(usize),
+    /// A visible primitive of the truth, estimated tilted.
+    Outlier(usize),
+    FalsePositive,
+}
+
+/// A synthesised scene with its ground truth.
+#[derive(Clone, Debug)]
+pub struct Synthesized {
+    pub scene: Scene,
+    pub truth: Truth,
+    /// Per truth primitive, the visible fraction of its projected area.
+    pub visible: Vec<f64>,
+    /// Per detection of `scene.target`, where it came from.
+    pub sources: Vec<Source>,
+}
+
+impl Synthesized {
+    /// Indices into `scene.target` of the detections of real, upright primitives: the ones a
+    /// successful plan must match.
+    pub fn true_detections(&self) -> Vec<usize> {
+        self.sources.iter().enumerate().filter(|(_, s)| matches!(s, Source::Seen(_))).map(|(i, _)| i).collect()
+    }
+}
+
+/// A builder for hand-made structures.
+pub struct Blueprint<'a> {
+    library: &'a Library,
+    pub truth: Truth,
+}
+
+impl<'a> Blueprint<'a> {
+    pub fn new(library: &'a Library) -> Self {
+        Blueprint { library, truth: Truth { prims: Vec::new() } }
+    }
+
+    fn size(&self, type_name: &str) -> Vector3<f64> {
+        self.library.get(type_name).map_or(Vector3::repeat(0.01), |t| t.size)
+    }
+
+    fn push(&mut self, type_name: &str, rotated: bool, center: Vector3<f64>) -> usize {
+        let type_name = Name::new(type_name).unwrap_or_else(|e| panic!("blueprint type {type_name}: {e}"));
+        self.truth.prims.push(TruthPrim { type_name, rotated, center });
+        self.truth.prims.len() - 1
+    }
+
+    fn top(&self, i: usize) -> f64 {
+        let p = &self.truth.prims[i];
+        p.center.z + self.size(p.type_name.as_str()).z / 2.0
+    }
+
+    /// On the table, its centre at `xy` relative to the structure centre.
+    pub fn table(&mut self, type_name: &str, rotated: bool, xy: [f64; 2]) -> usize {
+        let h = self.size(type_name).z / 2.0;
+        let c = STRUCTURE_CENTER + Vector2::from(xy);
+        self.push(type_name, rotated, Vector3::new(c.x, c.y, h))
+    }
+
+    /// On primitive `below`, offset by `dxy` from its centre.
+    pub fn on(&mut self, type_name: &str, rotated: bool, below: usize, dxy: [f64; 2]) -> usize {
+        let z = self.top(below) + self.size(type_name).z / 2.0;
+        let c = self.truth.prims[below].center.xy() + Vector2::from(dxy);
+        self.push(type_name, rotated, Vector3::new(c.x, c.y, z))
+    }
+
+    /// Bridging primitives `a` and `b` (equal tops), centred between them.
+    pub fn across(&mut self, type_name: &str, rotated: bool, a: usize, b: usize) -> usize {
+        let z = self.top(a) + self.size(type_name).z / 2.0;
+        let c = (self.truth.prims[a].center.xy() + self.truth.prims[b].center.xy()) / 2.0;
+        self.push(type_name, rotated, Vector3::new(c.x, c.y, z))
+    }
+}
+
+/// A camera at `eye` looking at `at`, image x to the right (OpenCV axes), 720×540, f = 600 px.
+pub fn look_at(eye: Point3<f64>, at: Point3<f64>) -> Camera {
+    let z = (at - eye).normalize();
+    let x = z.cross(&Vector3::z()).normalize();
+    let y = z.cross(&x);
+    let r = Rotation3::from_matrix_unchecked(Matrix3::from_columns(&[x, y, z]));
+    Camera {
+        t_world_camera: IsometryMatrix3::from_parts(Translation3::from(eye.coords), r),
+        k: Matrix3::new(600.0, 0.0, 360.0, 0.0, 600.0, 270.0, 0.0, 0.0, 1.0),
+        width: 720,
+        height: 540,
+    }
+}
+
+/// A camera placed at random within the settings' ranges, looking at the structure.
+pub fn random_camera(settings: &SynthSettings, at: Point3<f64>, rng: &mut SmallRng) -> Camera {
+    let uniform = |rng: &mut SmallRng, (lo, hi): (f64, f64)| if hi > lo { rng.random_range(lo..hi) } else { lo };
+    let d = uniform(rng, settings.distance_m);
+    let el = uniform(rng, settings.elevation_deg).to_radians();
+    let az = uniform(rng, settings.azimuth_deg).to_radians();
+    let eye = at + Vector3::new(az.cos() * el.cos(), az.sin() * el.cos(), el.sin()) * d;
+    look_at(eye, at)
+}
+
+/// A standard normal sample (Box-Muller).
+fn gaussian(rng: &mut SmallRng) -> f64 {
+    let u: f64 = rng.random_range(f64::EPSILON..1.0);
+    let v: f64 = rng.random_range(0.0..1.0);
+    (-2.0 * u.ln()).sqrt() * (std::f64::consts::TAU * v).cos()
+}
+
+fn type_of<'l>(library: &'l Library, name: &Name) -> &'l PrimitiveType {
+    library.get(name.as_str()).unwrap_or_else(|| panic!("truth type {name} is not in the library"))
+}
+
+/// The primitives of `truth` laid out on the table, well apart, yaw 0.
+pub fn layout_for(truth: &Truth) -> Vec<LayoutPrimitive> {
+    truth
+        .prims
+        .iter()
+        .enumerate()
+        .map(|(i, p)| {
+            let xy = LAYOUT_ORIGIN + Vector2::new(0.1 * (i % 5) as f64, -0.1 * (i / 5) as f64);
+            LayoutPrimitive {
+                id: Name::new(&format!("L{i}")).unwrap_or_else(|e| panic!("layout id: {e}")),
+                type_name: p.type_name,
+                pose: Pose::new(Vector3::new(xy.x, xy.y, 0.0), UnitQuaternion::identity()),
+            }
+        })
+        .collect()
+}
+
+/// Sees `truth` with `camera`, and writes the scene a pose estimator would have produced.
+pub fn synthesize(
+    name: &str,
+    library: &Library,
+    truth: &Truth,
+    camera: &Camera,
+    settings: &SynthSettings,
+    rng: &mut SmallRng,
+) -> Synthesized {
+    let boxes: Vec<WorldBox> = truth
+        .prims
+        .iter()
+        .map(|p| WorldBox::primitive(&type_of(library, &p.type_name).size, p.rotated, p.center))
+        .collect();
+    let visible: Vec<f64> =
+        (0..boxes.len()).map(|i| visibility(camera, &boxes, i, settings.visibility_samples).fraction()).collect();
+    let r_wc = camera.t_world_camera.rotation;
+    let mut target = Vec::new();
+    let mut sources = Vec::new();
+    let mut seen: Vec<usize> = Vec::new();
+    for (i, p) in truth.prims.iter().enumerate() {
+        if visible[i] < settings.min_visible_fraction || rng.random_bool(settings.miss_rate.clamp(0.0, 1.0)) {
+            continue;
+        }
+        let noise = r_wc
+            * Vector3::new(
+                settings.lateral_sigma_m * gaussian(rng),
+                settings.lateral_sigma_m * gaussian(rng),
+                settings.depth_sigma_m * gaussian(rng),
+            );
+        let yaw = if p.rotated { std::f64::consts::FRAC_PI_2 } else { 0.0 }
+            + settings.yaw_sigma_deg.to_radians() * gaussian(rng);
+        target.push(Detection {
+            type_name: p.type_name,
+            score: rng.random_range(0.96..0.999),
+            pose: Pose::new(p.center + noise, UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw)),
+        });
+        sources.push(Source::Seen(i));
+        seen.push(target.len() - 1);
+    }
+    for _ in 0..settings.outliers.min(seen.len()) {
+        let k = seen.swap_remove(rng.random_range(0..seen.len()));
+        let Source::Seen(i) = sources[k] else { continue };
+        let tilt = rng.random_range(15f64..40.0).to_radians();
+        let axis = if rng.random_bool(0.5) { Vector3::x_axis() } else { Vector3::y_axis() };
+        let pose = &target[k].pose;
+        target[k].pose = Pose::new(pose.position(), UnitQuaternion::from_axis_angle(&axis, tilt) * pose.rotation());
+        sources[k] = Source::Outlier(i);
+    }
+    let types = library.types();
+    for _ in 0..settings.false_positives {
+        let t = &types[rng.random_range(0..types.len())];
+        let angle = rng.random_range(0.0..std::f64::consts::TAU);
+        let reach = rng.random_range(0.12..0.18);
+        let xy = STRUCTURE_CENTER + Vector2::new(angle.cos(), angle.sin()) * reach;
+        target.push(Detection {
+            type_name: t.name,
+            score: rng.random_range(0.95..0.99),
+            pose: Pose::new(Vector3::new(xy.x, xy.y, t.size.z / 2.0 + 0.04), UnitQuaternion::identity()),
+        });
+        sources.push(Source::FalsePositive);
+    }
+    let scene = Scene {
+        name: name.to_string(),
+        table_z: 0.0,
+        epsilon_m: 0.01,
+        library: library.clone(),
+        layout: layout_for(truth),
+        target,
+        camera: Some(camera.clone()),
+    };
+    Synthesized { scene, truth: truth.clone(), visible, sources }
+}
+
+/// A random structure of `n` primitives drawn from the operator grammar: random operators,
+/// positions pulled towards random spots by the planner's own constraints (stability margin,
+/// penetration removal, finger clearance), kept only if every prefix passes the exact check.
+pub fn random_truth(library: &Library, n: usize, rng: &mut SmallRng, settings: &Settings) -> Option<Truth> {
+    let types = library.types();
+    for _attempt in 0..200 {
+        let layout: Vec<LayoutPrimitive> = (0..n)
+            .map(|i| {
+                let t = &types[rng.random_range(0..types.len())];
+                LayoutPrimitive {
+                    id: Name::new(&format!("L{i}")).unwrap_or_else(|e| panic!("layout id: {e}")),
+                    type_name: t.name,
+                    pose: Pose::identity(),
+                }
+            })
+            .collect();
+        let scene = Scene {
+            name: "synth".into(),
+            table_z: 0.0,
+            epsilon_m: 0.01,
+            library: library.clone(),
+            layout,
+            target: Vec::new(),
+            camera: None,
+        };
+        let Ok(problem) = Problem::new(&scene, settings) else { continue };
+        let rules = Rules::new(&problem, settings);
+        let mut state = State::new();
+        let mut items: Vec<Item> = Vec::new();
+        let mut actions = Vec::new();
+        while !state.is_complete(&problem) {
+            state.items(&problem, &mut items);
+            let item = items[rng.random_range(0..items.len())];
+            // Stack more often than not, so structures have height and bridges.
+            let roll: f64 = rng.random_range(0.0..1.0);
+            let order = if roll < 0.25 {
+                [SupportKind::Table, SupportKind::On, SupportKind::Along]
+            } else if roll < 0.65 {
+                [SupportKind::On, SupportKind::Along, SupportKind::Table]
+            } else {
+                [SupportKind::Along, SupportKind::On, SupportKind::Table]
+            };
+            for kind in order {
+                actions.clear();
+                state.supports_for(&problem, &rules, item, Some(kind), &mut actions);
+                if !actions.is_empty() {
+                    break;
+                }
+            }
+            if actions.is_empty() {
+                break;
+            }
+            state.apply(&problem, actions[rng.random_range(0..actions.len())]);
+        }
+        if !state.is_complete(&problem) {
+            continue;
+        }
+        let goals: Vec<Goal> = (0..n)
+            .map(|_| Goal {
+                weight: 1.0,
+                xy: STRUCTURE_CENTER + Vector2::new(rng.random_range(-0.05..0.05), rng.random_range(-0.05..0.05)),
+            })
+            .collect();
+        let Ok(placement) = place_towards(&problem, settings, &state, &goals) else { continue };
+        let stands =
+            stability::check(&problem, &state, &placement, settings.friction, settings.stability_margin_m, true);
+        if stands != Stability::Stands {
+            continue;
+        }
+        let prims = state
+            .steps
+            .iter()
+            .map(|a| TruthPrim {
+                type_name: problem.types[problem.prims[a.prim as usize].ty].name,
+                rotated: a.rotated,
+                center: placement.centers[a.prim as usize],
+            })
+            .collect();
+        return Some(Truth { prims });
+    }
+    None
+}
+
+/// A seeded generator for the synthesiser.
+pub fn rng(seed: u64) -> SmallRng {
+    SmallRng::seed_from_u64(seed)
+}
+
+/// The place pose of a truth primitive.
+pub fn truth_pose(p: &TruthPrim) -> Pose {
+    Pose::new(p.center, Orientation { rotated: p.rotated }.quaternion())
+}
