@@ -14,7 +14,7 @@ use copycell_perception::library_file::load_library;
 use copycell_perception::service::{Perception, control_reply};
 use copycell_process::{default_config_path, exit, init_logging, load_config};
 use copycell_transport::channels::SCENE;
-use copycell_transport::waitset::{CallbackProgression, WaitSetRunResult};
+use copycell_transport::waitset::{self, CallbackProgression};
 use copycell_transport::{CellNode, IceoryxConfig, Publisher, SignalHandling, TransportError, iceoryx2_config};
 
 #[derive(Parser)]
@@ -281,14 +281,7 @@ fn serve(app: &mut Perception, ice: &IceoryxConfig, poll: Duration) -> Result<()
         }
         CallbackProgression::Continue
     })?;
-    if let Some(e) = failure {
-        return Err(e);
-    }
-    match result {
-        WaitSetRunResult::TerminationRequest | WaitSetRunResult::Interrupt => tracing::info!("stopping on request"),
-        other => tracing::info!("stopping: {other:?}"),
-    }
-    Ok(())
+    waitset::finish(result, failure)
 }
 
 fn publish(scenes: &mut Publisher<SceneMsg>, scene: &Scene) {

@@ -28,6 +28,8 @@ pub enum ActiveSetError {
     Infeasible,
     #[error("no convergence within the iteration limit")]
     IterationLimit,
+    #[error("rounding left a constraint violated")]
+    Numerical,
 }
 
 /// A constraint counts as violated beyond this (m).
@@ -64,7 +66,13 @@ impl DiffQp {
                     p = Some(k);
                 }
             }
-            let Some(p) = p else { return Ok(x) };
+            let Some(p) = p else {
+                // Active constraints hold with equality by construction; check them all anyway,
+                // so that rounding can never pass off an infeasible point as the optimum.
+                let holds = (0..self.constraints.len())
+                    .all(|k| self.value(k, &x) - self.constraints[k].2 <= 1e3 * FEASIBILITY_TOLERANCE);
+                return if holds { Ok(x) } else { Err(ActiveSetError::Numerical) };
+            };
             let mut lambda_p = 0.0;
             // Step until constraint p holds, dropping blocking constraints on the way.
             loop {
@@ -98,7 +106,7 @@ impl DiffQp {
                     z[uj] += hinv[uj] * r[u];
                 }
                 let az = z[pi] - z[pj];
-                let dependent = az.abs() <= 1e-12 * (hinv[pi] + hinv[pj]);
+                let dependent = az.abs() <= 1e-9 * (hinv[pi] + hinv[pj]);
                 // The largest dual step before an active multiplier reaches zero.
                 let mut t_dual = f64::INFINITY;
                 let mut blocking = None;

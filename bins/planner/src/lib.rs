@@ -11,20 +11,29 @@
 //! - [`stability`]: the exact static check of every intermediate structure;
 //! - [`plan_output`]: the best candidate as an `assembly-plan/1`.
 //!
-//! [`convex`] is the one gateway to clarabel.
+//! [`convex`] is the one gateway to clarabel; [`active_set`] is the exact solver the position
+//! problems use. [`synth`] and [`suite`] make the benchmark's scenes, [`verify`] and [`bench`]
+//! judge plans, [`render`] draws them, and [`service`] is the process's logic.
 
 pub mod active_set;
+pub mod bench;
 pub mod convex;
+#[cfg(feature = "physics")]
+pub mod physics;
 pub mod plan_output;
 pub mod positions;
 pub mod problem;
+pub mod render;
 pub mod reward;
 pub mod search;
+pub mod service;
 pub mod settings;
 pub mod stability;
 pub mod strips;
 pub mod suite;
 pub mod synth;
+pub mod synth_files;
+pub mod verify;
 
 pub use plan_output::solve;
 pub use problem::{Problem, ProblemError};

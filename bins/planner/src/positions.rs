@@ -26,15 +26,18 @@ use crate::strips::{Rules, State, Support};
 const INFERRED_WEIGHT: f64 = 1e-4;
 /// Two boxes interpenetrate when they share more than this depth on every axis (m).
 pub const PENETRATION_TOLERANCE: f64 = 1e-6;
+/// Primitives side by side keep at least this gap (m): the arm cannot place a box flush
+/// against another, and boxes pressed flush push each other when placed.
+pub const SIDE_GAP_M: f64 = 0.002;
 /// Separating constraints are added at most this many times.
 const MAX_ROUNDS: usize = 6;
 
 /// `u_i − u_j ≤ bound` along one horizontal axis.
 #[derive(Clone, Copy, Debug, PartialEq)]
-struct Diff {
-    i: u8,
-    j: u8,
-    bound: f64,
+pub struct Diff {
+    pub i: u8,
+    pub j: u8,
+    pub bound: f64,
 }
 
 /// Why a candidate structure has no physically valid positions.
@@ -48,12 +51,22 @@ pub enum PlacementError {
     Solver(SolveError),
 }
 
-/// Every primitive's centre, indexed like `Problem::prims`.
+/// Every primitive's centre, indexed like `Problem::prims`, and the build order.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Placement {
     pub centers: Vec<Vector3<f64>>,
+    /// The build order, as indices into the state's steps: the operators' order, unless the
+    /// fingers needed another (see [`sequence`]).
+    pub order: Vec<usize>,
     /// How many times the problem was solved (penetration removal re-solves).
     pub solves: usize,
+}
+
+impl Placement {
+    /// Whether the build order is the operators' own.
+    pub fn in_operator_order(&self) -> bool {
+        self.order.iter().enumerate().all(|(i, &o)| i == o)
+    }
 }
 
 impl Placement {
@@ -72,13 +85,50 @@ pub struct Goal {
 
 /// The positions of the complete build `state`: the paper's objective pulls each matched
 /// primitive onto its detection.
+///
+/// An inferred primitive is pulled, lightly, towards the detections it carries (directly or
+/// through what rests on it), so that a hidden support sits under what it supports; failing
+/// that towards the detections it rests on; failing that, out of the way ([`Problem::aside`]).
 pub fn place(problem: &Problem, settings: &Settings, state: &State) -> Result<Placement, PlacementError> {
-    let mut goals = vec![Goal { weight: INFERRED_WEIGHT, xy: problem.anchor }; problem.n()];
-    for a in &state.steps {
-        if let Some(t) = a.target {
-            goals[a.prim as usize] = Goal { weight: 1.0, xy: problem.targets[t as usize].position.xy() };
+    let n = problem.n();
+    let target_xy = |p: u8| -> Option<Vector2<f64>> {
+        state
+            .steps
+            .iter()
+            .find(|a| a.prim == p)
+            .and_then(|a| a.target)
+            .map(|t| problem.targets[t as usize].position.xy())
+    };
+    let mut above = vec![(Vector2::zeros(), 0usize); n];
+    for a in state.steps.iter().rev() {
+        let own = target_xy(a.prim).map_or((Vector2::zeros(), 0), |xy| (xy, 1));
+        let carried = above[a.prim as usize];
+        for b in a.support.supports() {
+            let e = &mut above[b as usize];
+            e.0 += own.0 + carried.0;
+            e.1 += own.1 + carried.1;
         }
     }
+    let goals: Vec<Goal> = (0..n as u8)
+        .map(|p| {
+            if let Some(xy) = target_xy(p) {
+                return Goal { weight: 1.0, xy };
+            }
+            let (sum, count) = above[p as usize];
+            if count > 0 {
+                return Goal { weight: INFERRED_WEIGHT, xy: sum / count as f64 };
+            }
+            let below: Vec<Vector2<f64>> = state
+                .steps
+                .iter()
+                .find(|a| a.prim == p)
+                .map(|a| a.support.supports().filter_map(target_xy).collect())
+                .unwrap_or_default();
+            let xy =
+                if below.is_empty() { problem.aside } else { below.iter().sum::<Vector2<f64>>() / below.len() as f64 };
+            Goal { weight: INFERRED_WEIGHT, xy }
+        })
+        .collect();
     place_towards(problem, settings, state, &goals)
 }
 
@@ -119,18 +169,39 @@ pub fn place_towards(
             }
         }
         let centers: Vec<Vector3<f64>> = (0..n).map(|i| Vector3::new(xy[0][i], xy[1][i], z[i])).collect();
-        let placement = Placement { centers, solves };
-        let separations = separations(problem, settings, state, &placement);
-        if separations.is_empty() {
-            return Ok(placement);
-        }
-        if !settings.penetration_removal {
+        let identity: Vec<usize> = (0..state.steps.len()).collect();
+        let mut placement = Placement { centers, order: identity.clone(), solves };
+        let mut separations = penetrations(problem, state, &placement);
+        if !separations.is_empty() && !settings.penetration_removal {
             return Err(PlacementError::Penetrating);
         }
+        if separations.is_empty() {
+            if !settings.gripper_clearance {
+                return Ok(placement);
+            }
+            if let Some(order) = sequence(problem, settings, state, &placement) {
+                placement.order = order;
+                return Ok(placement);
+            }
+            // No order keeps the fingers clear: make room for them in the operators' order.
+            separations = finger_conflicts(problem, settings, state, &placement, &identity);
+        }
         dirty = [false, false];
-        for (k, d) in separations {
-            if !diffs[k].contains(&d) {
-                diffs[k].push(d);
+        for sep in separations {
+            let (k, d) = sep.primary;
+            let (k2, d2) = sep.alternative;
+            if diffs[k].contains(&d) || diffs[k2].contains(&d2) {
+                continue;
+            }
+            diffs[k].push(d);
+            if !consistent(&diffs[k], n) {
+                diffs[k].pop();
+                diffs[k2].push(d2);
+                if !consistent(&diffs[k2], n) {
+                    return Err(PlacementError::Infeasible);
+                }
+                dirty[k2] = true;
+            } else {
                 dirty[k] = true;
             }
         }
@@ -182,34 +253,72 @@ fn stability_constraints(problem: &Problem, state: &State, rules: &Rules) -> [Ve
     d
 }
 
-/// Separating constraints for what interpenetrates now: pairs of primitives, and with
+/// Every conflict of a finished build in its own order: interpenetrating pairs, and with
 /// `gripper_clearance` the open fingers of each primitive against those placed before it.
-fn separations(problem: &Problem, settings: &Settings, state: &State, placement: &Placement) -> Vec<(usize, Diff)> {
+pub fn separations(problem: &Problem, settings: &Settings, state: &State, placement: &Placement) -> Vec<Separation> {
+    let mut out = penetrations(problem, state, placement);
+    if settings.gripper_clearance {
+        out.extend(finger_conflicts(problem, settings, state, placement, &placement.order));
+    }
+    out
+}
+
+fn boxes(problem: &Problem, state: &State, placement: &Placement) -> Vec<WorldBox> {
+    (0..problem.n() as u8).map(|p| placement.world_box(problem, state, p)).collect()
+}
+
+/// Separating constraints for the pairs of placed primitives that interpenetrate.
+pub fn penetrations(problem: &Problem, state: &State, placement: &Placement) -> Vec<Separation> {
     let mut out = Vec::new();
-    let boxes: Vec<WorldBox> = (0..problem.n() as u8).map(|p| placement.world_box(problem, state, p)).collect();
+    let boxes = boxes(problem, state, placement);
     let n = problem.n();
     for i in 0..n {
         for j in i + 1..n {
-            if state.is_placed(i as u8)
-                && state.is_placed(j as u8)
-                && boxes[i].intersects(&boxes[j], PENETRATION_TOLERANCE)
-            {
-                out.push(separate(i as u8, &boxes[i], &boxes[i], j as u8, &boxes[j], &boxes[j]));
+            let (a, b) = (&boxes[i], &boxes[j]);
+            let too_close = a.overlap(b, 2) > PENETRATION_TOLERANCE
+                && (0..2).all(|k| a.overlap(b, k) > PENETRATION_TOLERANCE - SIDE_GAP_M);
+            if state.is_placed(i as u8) && state.is_placed(j as u8) && too_close {
+                let spaced = a.grown(0, SIDE_GAP_M).grown(1, SIDE_GAP_M);
+                out.push(separate(i as u8, a, &spaced, j as u8, b, b));
             }
         }
     }
-    if settings.gripper_clearance {
-        for (order, step) in state.steps.iter().enumerate() {
-            let j = step.prim;
-            let ty = &problem.types[problem.prims[j as usize].ty];
-            let Ok(grasp) = Grasp::of(&settings.gripper, &ty.size, step.rotated) else { continue };
-            let held = &boxes[j as usize];
-            for finger in grasp.finger_boxes(&settings.gripper, held) {
-                for earlier in &state.steps[..order] {
-                    let k = earlier.prim;
-                    if finger.intersects(&boxes[k as usize], PENETRATION_TOLERANCE) {
-                        out.push(separate(j, held, &finger, k, &boxes[k as usize], &boxes[k as usize]));
-                    }
+    out
+}
+
+/// The finger boxes of each step's primitive at its place pose (none if it cannot be held).
+fn fingers(problem: &Problem, settings: &Settings, state: &State, boxes: &[WorldBox]) -> Vec<Vec<WorldBox>> {
+    state
+        .steps
+        .iter()
+        .map(|step| {
+            let ty = &problem.types[problem.prims[step.prim as usize].ty];
+            Grasp::of(&settings.gripper, &ty.size, step.rotated)
+                .map(|g| g.finger_boxes(&settings.gripper, &boxes[step.prim as usize]).to_vec())
+                .unwrap_or_default()
+        })
+        .collect()
+}
+
+/// Separating constraints for the open fingers of each step (in `order`) that touch a
+/// primitive placed before it.
+pub fn finger_conflicts(
+    problem: &Problem,
+    settings: &Settings,
+    state: &State,
+    placement: &Placement,
+    order: &[usize],
+) -> Vec<Separation> {
+    let boxes = boxes(problem, state, placement);
+    let fingers = fingers(problem, settings, state, &boxes);
+    let mut out = Vec::new();
+    for (at, &s) in order.iter().enumerate() {
+        let j = state.steps[s].prim;
+        for finger in &fingers[s] {
+            for &e in &order[..at] {
+                let k = state.steps[e].prim;
+                if finger.intersects(&boxes[k as usize], PENETRATION_TOLERANCE) {
+                    out.push(separate(j, &boxes[j as usize], finger, k, &boxes[k as usize], &boxes[k as usize]));
                 }
             }
         }
@@ -217,18 +326,75 @@ fn separations(problem: &Problem, settings: &Settings, state: &State, placement:
     out
 }
 
+/// A build order in which the open fingers never touch a primitive already placed, if one
+/// exists: the operators' order where it can be kept, any other step whose supports are
+/// built where it cannot (the operators fix what rests on what, not when it is placed).
+pub fn sequence(problem: &Problem, settings: &Settings, state: &State, placement: &Placement) -> Option<Vec<usize>> {
+    let boxes = boxes(problem, state, placement);
+    let fingers = fingers(problem, settings, state, &boxes);
+    let n = state.steps.len();
+    let mut order = Vec::with_capacity(n);
+    let mut done = vec![false; n];
+    let mut built: u64 = 0;
+    for _ in 0..n {
+        let next = (0..n).find(|&s| {
+            let step = &state.steps[s];
+            !done[s]
+                && step.support.supports().all(|b| built & (1 << b) != 0)
+                && fingers[s].iter().all(|f| {
+                    (0..problem.n()).all(|k| built & (1 << k) == 0 || !f.intersects(&boxes[k], PENETRATION_TOLERANCE))
+                })
+        })?;
+        done[next] = true;
+        built |= 1 << state.steps[next].prim;
+        order.push(next);
+    }
+    Some(order)
+}
+
 /// The constraint that separates box `a_box` (moving with primitive `a`, whose own box is
 /// `a_prim`) from `b_box` (moving with `b`) along the horizontal axis where they overlap
 /// least, keeping their current order.
-fn separate(a: u8, a_prim: &WorldBox, a_box: &WorldBox, b: u8, b_prim: &WorldBox, b_box: &WorldBox) -> (usize, Diff) {
-    let k = if a_box.overlap(b_box, 0) <= a_box.overlap(b_box, 1) { 0 } else { 1 };
-    let (oa, ob) = (a_box.center[k] - a_prim.center[k], b_box.center[k] - b_prim.center[k]);
-    let reach = a_box.half[k] + b_box.half[k];
-    if a_box.center[k] <= b_box.center[k] {
-        (k, Diff { i: a, j: b, bound: ob - oa - reach })
-    } else {
-        (k, Diff { i: b, j: a, bound: oa - ob - reach })
+fn separate(a: u8, a_prim: &WorldBox, a_box: &WorldBox, b: u8, b_prim: &WorldBox, b_box: &WorldBox) -> Separation {
+    let along = |k: usize| {
+        let (oa, ob) = (a_box.center[k] - a_prim.center[k], b_box.center[k] - b_prim.center[k]);
+        let reach = a_box.half[k] + b_box.half[k];
+        if a_box.center[k] <= b_box.center[k] {
+            (k, Diff { i: a, j: b, bound: ob - oa - reach })
+        } else {
+            (k, Diff { i: b, j: a, bound: oa - ob - reach })
+        }
+    };
+    let first = if a_box.overlap(b_box, 0) <= a_box.overlap(b_box, 1) { 0 } else { 1 };
+    Separation { primary: along(first), alternative: along(1 - first) }
+}
+
+/// A linearised separating constraint: along the axis of least overlap (the paper's rule),
+/// or, if that contradicts the other constraints, along the other horizontal axis.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Separation {
+    pub primary: (usize, Diff),
+    pub alternative: (usize, Diff),
+}
+
+/// Whether difference constraints `u_i − u_j ≤ b` can all hold: exactly when their graph
+/// (an edge j → i of length b for each) has no negative cycle (Bellman-Ford).
+fn consistent(diffs: &[Diff], n: usize) -> bool {
+    let mut dist = vec![0.0f64; n];
+    for _ in 0..=n {
+        let mut changed = false;
+        for d in diffs {
+            let via = dist[d.j as usize] + d.bound;
+            if via < dist[d.i as usize] - 1e-12 {
+                dist[d.i as usize] = via;
+                changed = true;
+            }
+        }
+        if !changed {
+            return true;
+        }
     }
+    false
 }
 
 /// One axis: min Σ wᵢ (uᵢ − gᵢ)² subject to the differences, group by group.
@@ -281,6 +447,7 @@ fn solve_axis(
             qp.solve().map_err(|e| match e {
                 ActiveSetError::Infeasible => PlacementError::Infeasible,
                 ActiveSetError::IterationLimit => PlacementError::Solver(SolveError::Numerical("iteration limit")),
+                ActiveSetError::Numerical => PlacementError::Solver(SolveError::Numerical("rounding")),
             })?
         } else {
             let mut prog = Program::new(vars.len());

@@ -70,8 +70,12 @@ pub struct Problem {
     pub outliers: Vec<usize>,
     /// The primitives of each type, in layout order.
     pub prims_of_type: Vec<Vec<u8>>,
-    /// Where an inferred primitive with nothing to pull it goes: the detections' centroid.
+    /// The detections' centroid.
     pub anchor: Vector2<f64>,
+    /// Where an inferred primitive that neither carries nor rests on a detection is pulled:
+    /// just outside the detected structure, on the side away from the camera (the side it
+    /// would be hidden on), or towards −x without a camera.
+    pub aside: Vector2<f64>,
     /// At most this many targets can be matched by any plan (see [`Problem::matchable_bound`]).
     pub matchable: usize,
 }
@@ -124,6 +128,24 @@ impl Problem {
         } else {
             targets.iter().map(|t| t.position.xy()).sum::<Vector2<f64>>() / targets.len() as f64
         };
+        let away = scene
+            .camera
+            .as_ref()
+            .map(|c| {
+                let forward = c.t_world_camera.rotation * Vector3::z();
+                Vector2::new(forward.x, forward.y)
+            })
+            .filter(|v| v.norm() > 1e-6)
+            .map_or(Vector2::new(-1.0, 0.0), |v| v.normalize());
+        let reach = targets
+            .iter()
+            .map(|t| {
+                let size = types[t.ty].size;
+                (t.position.xy() - anchor).norm() + size.x.max(size.y) / 2.0
+            })
+            .fold(0.0, f64::max);
+        let widest = types.iter().map(|t| t.size.x.max(t.size.y)).fold(0.0, f64::max);
+        let aside = anchor + away * (reach + widest / 2.0 + 0.02);
         let mut problem = Problem {
             scene_id: scene.id(),
             table_z: scene.table_z,
@@ -134,6 +156,7 @@ impl Problem {
             outliers,
             prims_of_type,
             anchor,
+            aside,
             matchable: 0,
         };
         problem.matchable = problem.matchable_bound();

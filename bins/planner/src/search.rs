@@ -300,6 +300,13 @@ impl Run<'_> {
             }
         };
         self.stats.solves += placement.solves as u64;
+        let (state, placement) = if placement.in_operator_order() {
+            (state, placement)
+        } else {
+            let reordered = state.reordered(self.problem, &placement.order);
+            let order = (0..reordered.steps.len()).collect();
+            (reordered, Placement { order, ..placement })
+        };
         let matches = Matches::of(self.problem, &state, &placement);
         let mut reward = matches.reward(self.settings.reward);
         let improves = self.best.as_ref().is_none_or(|b| matches.count() > b.matches.count());

@@ -151,6 +151,15 @@ impl State {
         (t != NONE).then(|| problem.targets[t as usize].position.xy())
     }
 
+    /// The same build with its steps in `order` (indices into `steps`; supports first).
+    pub fn reordered(&self, problem: &Problem, order: &[usize]) -> State {
+        let mut state = State::new();
+        for &i in order {
+            state.apply(problem, self.steps[i]);
+        }
+        state
+    }
+
     /// The centre height `action` would give its primitive.
     pub fn height_of(&self, problem: &Problem, action: &Action) -> f64 {
         let own = problem.types[problem.prims[action.prim as usize].ty].size.z / 2.0;

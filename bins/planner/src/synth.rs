@@ -22,6 +22,8 @@ use crate::strips::{Item, Rules, State, SupportKind};
 
 /// Where the target structures stand, and where the layout lies (world frame, m).
 pub const STRUCTURE_CENTER: Vector2<f64> = Vector2::new(0.5, 0.25);
+/// Generated structures stay below this height (m): three to five layers, as in the paper.
+const MAX_HEIGHT_M: f64 = 0.16;
 const LAYOUT_ORIGIN: Vector2<f64> = Vector2::new(0.25, -0.25);
 
 #[derive(Clone, Debug, PartialEq)]
@@ -307,43 +309,73 @@ pub fn random_truth(library: &Library, n: usize, rng: &mut SmallRng, settings: &
         };
         let Ok(problem) = Problem::new(&scene, settings) else { continue };
         let rules = Rules::new(&problem, settings);
+        // Primitives on the table spread around the centre; stacked ones sit near the middle
+        // of what carries them, as people build, not at the edge the constraints allow.
+        let mut goals: Vec<Goal> = (0..n)
+            .map(|_| Goal {
+                weight: 1.0,
+                xy: STRUCTURE_CENTER + Vector2::new(rng.random_range(-0.06..0.06), rng.random_range(-0.06..0.06)),
+            })
+            .collect();
+        let mut centers: Vec<Vector2<f64>> = goals.iter().map(|g| g.xy).collect();
         let mut state = State::new();
         let mut items: Vec<Item> = Vec::new();
         let mut actions = Vec::new();
+        // Grow the structure one operator at a time, keeping only steps after which it stands.
         while !state.is_complete(&problem) {
-            state.items(&problem, &mut items);
-            let item = items[rng.random_range(0..items.len())];
-            // Stack more often than not, so structures have height and bridges.
-            let roll: f64 = rng.random_range(0.0..1.0);
-            let order = if roll < 0.25 {
-                [SupportKind::Table, SupportKind::On, SupportKind::Along]
-            } else if roll < 0.65 {
-                [SupportKind::On, SupportKind::Along, SupportKind::Table]
-            } else {
-                [SupportKind::Along, SupportKind::On, SupportKind::Table]
-            };
-            for kind in order {
-                actions.clear();
-                state.supports_for(&problem, &rules, item, Some(kind), &mut actions);
-                if !actions.is_empty() {
+            let mut grown = None;
+            for _try in 0..30 {
+                state.items(&problem, &mut items);
+                let item = items[rng.random_range(0..items.len())];
+                // Stack more often than not, so structures have height and bridges.
+                let roll: f64 = rng.random_range(0.0..1.0);
+                let order = if roll < 0.4 {
+                    [SupportKind::Table, SupportKind::On, SupportKind::Along]
+                } else if roll < 0.75 {
+                    [SupportKind::On, SupportKind::Along, SupportKind::Table]
+                } else {
+                    [SupportKind::Along, SupportKind::On, SupportKind::Table]
+                };
+                for kind in order {
+                    actions.clear();
+                    state.supports_for(&problem, &rules, item, Some(kind), &mut actions);
+                    if !actions.is_empty() {
+                        break;
+                    }
+                }
+                let Some(&action) = actions.get(rng.random_range(0..actions.len().max(1))) else { continue };
+                let mut next = state.clone();
+                next.apply(&problem, action);
+                let top = next.z(action.prim) + problem.types[problem.prims[action.prim as usize].ty].size.z / 2.0;
+                if top > MAX_HEIGHT_M {
+                    continue;
+                }
+                let supports: Vec<Vector2<f64>> = action.support.supports().map(|b| centers[b as usize]).collect();
+                let mut trial = goals.clone();
+                if !supports.is_empty() {
+                    let mid = supports.iter().sum::<Vector2<f64>>() / supports.len() as f64;
+                    let jitter = Vector2::new(rng.random_range(-0.004..0.004), rng.random_range(-0.004..0.004));
+                    trial[action.prim as usize].xy = mid + jitter;
+                }
+                let Ok(placement) = place_towards(&problem, settings, &next, &trial) else { continue };
+                let k = next.steps.len();
+                if stability::stands(&problem, &next, &placement, k, settings.friction, settings.stability_margin_m) {
+                    goals = trial;
+                    centers = placement.centers.iter().map(|c| c.xy()).collect();
+                    grown = Some(next);
                     break;
                 }
             }
-            if actions.is_empty() {
-                break;
+            match grown {
+                Some(next) => state = next,
+                None => break,
             }
-            state.apply(&problem, actions[rng.random_range(0..actions.len())]);
         }
         if !state.is_complete(&problem) {
             continue;
         }
-        let goals: Vec<Goal> = (0..n)
-            .map(|_| Goal {
-                weight: 1.0,
-                xy: STRUCTURE_CENTER + Vector2::new(rng.random_range(-0.05..0.05), rng.random_range(-0.05..0.05)),
-            })
-            .collect();
         let Ok(placement) = place_towards(&problem, settings, &state, &goals) else { continue };
+        let _ = &centers;
         let stands =
             stability::check(&problem, &state, &placement, settings.friction, settings.stability_margin_m, true);
         if stands != Stability::Stands {

@@ -35,5 +35,21 @@ pub use iceoryx2::config::Config as IceoryxConfig;
 pub mod waitset {
     pub use iceoryx2::prelude::{CallbackProgression, WaitSet, WaitSetAttachmentId, WaitSetBuilder, WaitSetGuard};
     pub use iceoryx2::waitset::WaitSetRunResult;
+
+    /// The end of a process's WaitSet loop: `failure` (what made its callback stop) is the
+    /// error, otherwise the reason is logged and the process ends normally.
+    pub fn finish(
+        result: WaitSetRunResult,
+        failure: Option<crate::TransportError>,
+    ) -> Result<(), crate::TransportError> {
+        if let Some(e) = failure {
+            return Err(e);
+        }
+        match result {
+            WaitSetRunResult::TerminationRequest | WaitSetRunResult::Interrupt => tracing::info!("stopping on request"),
+            other => tracing::info!("stopping: {other:?}"),
+        }
+        Ok(())
+    }
 }
 pub mod testing;

@@ -1,0 +1,305 @@
+//! `planner bench`: the paper's tables for this repository's suite, measured on this machine.
+//!
+//! A plan counts as a success when every true detection is matched (false positives and
+//! outliers may stay unmatched), and [`crate::verify`] finds nothing wrong: nothing
+//! interpenetrates, the fingers stay clear, and every prefix passes the exact static check.
+//! Built with the `physics` feature, each plan is also built step by step in rapier, and a
+//! plan where any primitive moves more than 5 mm is a failure.
+
+use std::fmt::Write;
+use std::time::Instant;
+
+use copycell_model::Plan;
+
+use crate::plan_output::solve;
+use crate::positions;
+use crate::problem::Problem;
+use crate::search::{self, Outcome};
+use crate::settings::{QpForm, Reward, Search, Settings};
+use crate::suite::{self, BenchScene};
+use crate::verify::verify;
+
+/// The paper's figures (Tables I–III), for the ratio columns.
+const PAPER_TIME_S: [f64; 3] = [0.04, 3.0, 34.0];
+
+#[derive(Clone, Debug, Default)]
+pub struct Run {
+    pub success: bool,
+    pub rollouts: f64,
+    pub time_ms: f64,
+    pub reward_per_rollout: f64,
+    /// The largest displacement in the physics check (m), when it ran.
+    pub moved_m: Option<f64>,
+    pub failure: Option<String>,
+}
+
+/// Plans `scene` once and judges the plan by the same settings.
+pub fn run_one(scene: &BenchScene, settings: &Settings) -> Run {
+    run_judged(scene, settings, settings)
+}
+
+/// Plans `scene` with `settings`, and judges the plan by `judge`'s rules.
+pub fn run_judged(scene: &BenchScene, settings: &Settings, judge: &Settings) -> Run {
+    let (plan, outcome): (Plan, Outcome) = match solve(&scene.synth.scene, settings, &|| false) {
+        Ok(r) => r,
+        Err(e) => return Run { failure: Some(e.to_string()), ..Run::default() },
+    };
+    let matched: Vec<usize> = plan.steps.iter().filter_map(|s| s.detection).collect();
+    let missing: Vec<usize> = scene.synth.true_detections().into_iter().filter(|d| !matched.contains(d)).collect();
+    let mut failure = None;
+    if plan.steps.is_empty() {
+        failure = Some(format!("no plan ({:?})", outcome.stop));
+    } else if !missing.is_empty() {
+        failure = Some(format!("true detections {missing:?} unmatched"));
+    } else if let Err(flaw) = verify(&scene.synth.scene, &plan, judge) {
+        failure = Some(flaw.to_string());
+    }
+    #[allow(unused_mut)]
+    let mut moved_m = None;
+    #[cfg(feature = "physics")]
+    if failure.is_none() {
+        let moved = crate::physics::max_displacement(&scene.synth.scene, &plan, settings.friction);
+        if moved.horizontal > crate::physics::FALL_THRESHOLD_M {
+            failure = Some(format!(
+                "moved {:.1} mm sideways ({:.1} mm down) in the physics check",
+                moved.horizontal * 1e3,
+                moved.vertical * 1e3
+            ));
+        }
+        moved_m = Some(moved.horizontal);
+    }
+    let rollouts = outcome.stats.rollouts.max(1) as f64;
+    Run {
+        success: failure.is_none(),
+        rollouts: outcome.stats.rollouts as f64,
+        time_ms: outcome.elapsed_ms,
+        reward_per_rollout: outcome.stats.reward_sum / rollouts,
+        moved_m,
+        failure,
+    }
+}
+
+fn mean_std(values: &[f64]) -> (f64, f64) {
+    let n = values.len().max(1) as f64;
+    let mean = values.iter().sum::<f64>() / n;
+    let var = values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n;
+    (mean, var.sqrt())
+}
+
+fn median(values: &[f64]) -> f64 {
+    let mut v = values.to_vec();
+    v.sort_by(f64::total_cmp);
+    if v.is_empty() { 0.0 } else { v[v.len() / 2] }
+}
+
+/// The summary of one configuration over several seeds.
+pub struct Summary {
+    pub runs: Vec<Run>,
+}
+
+impl Summary {
+    pub fn of(scene: &BenchScene, settings: &Settings, seeds: u64) -> Summary {
+        Summary::judged(scene, settings, settings, seeds)
+    }
+    pub fn judged(scene: &BenchScene, settings: &Settings, judge: &Settings, seeds: u64) -> Summary {
+        let runs = (0..seeds).map(|seed| run_judged(scene, &Settings { seed, ..settings.clone() }, judge)).collect();
+        Summary { runs }
+    }
+    fn field(&self, f: impl Fn(&Run) -> f64) -> Vec<f64> {
+        self.runs.iter().map(f).collect()
+    }
+    pub fn success_pct(&self) -> f64 {
+        100.0 * self.runs.iter().filter(|r| r.success).count() as f64 / self.runs.len().max(1) as f64
+    }
+    pub fn rollouts(&self) -> String {
+        let (m, s) = mean_std(&self.field(|r| r.rollouts));
+        format!("{m:.0}±{s:.0}")
+    }
+    pub fn time(&self) -> String {
+        let (m, s) = mean_std(&self.field(|r| r.time_ms));
+        format!("{m:.1}±{s:.1}")
+    }
+    pub fn median_ms(&self) -> f64 {
+        median(&self.field(|r| r.time_ms))
+    }
+    pub fn reward(&self) -> String {
+        let (m, s) = mean_std(&self.field(|r| r.reward_per_rollout));
+        format!("{m:.3}±{s:.3}")
+    }
+    pub fn failures(&self) -> Vec<String> {
+        self.runs.iter().filter_map(|r| r.failure.clone()).collect()
+    }
+}
+
+/// The median time (µs) of one rollout's evaluation (the position QP with penetration
+/// removal and the reward) and of operator generation, for each QP form, on scene C.
+pub fn rollout_timing(scene: &BenchScene, settings: &Settings, samples: u64) -> Vec<(QpForm, f64, f64)> {
+    let Ok(problem) = Problem::new(&scene.synth.scene, settings) else { return Vec::new() };
+    let mut out = Vec::new();
+    for form in [QpForm::Decoupled, QpForm::DecoupledClarabel, QpForm::Coupled] {
+        let s = Settings { qp: form, ..settings.clone() };
+        let mut total = Vec::with_capacity(samples as usize);
+        let mut build = Vec::with_capacity(samples as usize);
+        for seed in 0..samples {
+            let t0 = Instant::now();
+            let state = search::random_build(&problem, &s, seed);
+            let t1 = Instant::now();
+            if let Ok(p) = positions::place(&problem, &s, &state) {
+                std::hint::black_box(crate::reward::Matches::of(&problem, &state, &p).count());
+            }
+            let t2 = Instant::now();
+            build.push((t1 - t0).as_secs_f64() * 1e6);
+            total.push((t2 - t0).as_secs_f64() * 1e6);
+        }
+        out.push((form, median(&build), median(&total)));
+    }
+    out
+}
+
+/// What `planner bench` measures.
+pub struct BenchOptions {
+    pub seeds: u64,
+    pub generated: usize,
+    pub ablations: bool,
+}
+
+/// Runs the benchmark and returns the tables as text.
+pub fn bench(options: &BenchOptions, base: &Settings) -> String {
+    let mut out = String::new();
+    let paper = suite::paper_structures();
+    let seeds = options.seeds;
+    let _ = writeln!(out, "# planner bench: {seeds} seeds per structure, budget {} rollouts", base.max_rollouts);
+    let _ = writeln!(
+        out,
+        "physics check: {}",
+        if cfg!(feature = "physics") {
+            "rapier, every step, fail above 5 mm sideways"
+        } else {
+            "not built (--features physics)"
+        }
+    );
+    let _ = writeln!(out, "\n## Table I: planning on the suite's A, B, C (MCTS, dense reward, guided)\n");
+    let _ = writeln!(out, "| | A | B | C |\n|---|---|---|---|");
+    let summaries: Vec<Summary> = paper.iter().map(|s| Summary::of(s, base, seeds)).collect();
+    let row = |name: &str, f: &dyn Fn(usize, &Summary) -> String| {
+        let cells: Vec<String> = summaries.iter().enumerate().map(|(i, s)| f(i, s)).collect();
+        format!("| {name} | {} |\n", cells.join(" | "))
+    };
+    out += &row("detected / primitives", &|i, _| {
+        format!("{} / {}", paper[i].synth.true_detections().len(), paper[i].synth.truth.prims.len())
+    });
+    out += &row("success (%)", &|_, s| format!("{:.0}", s.success_pct()));
+    out += &row("rollouts", &|_, s| s.rollouts());
+    out += &row("time (ms), mean±std", &|_, s| s.time());
+    out += &row("time (ms), median", &|_, s| format!("{:.1}", s.median_ms()));
+    out +=
+        &row("paper's time ÷ our median", &|i, s| format!("{:.0}×", PAPER_TIME_S[i] * 1e3 / s.median_ms().max(1e-3)));
+    out += &row("reward per rollout", &|_, s| s.reward());
+    for (i, s) in summaries.iter().enumerate() {
+        for f in s.failures().iter().take(3) {
+            let _ = writeln!(out, "- {} failure: {f}", paper[i].name);
+        }
+    }
+    let c = &paper[2];
+    let _ = writeln!(out, "\n## One rollout at N = 11 (structure C), median over 2000 random rollouts\n");
+    let _ =
+        writeln!(out, "| QP form | operators (µs) | operators + QP + reward (µs) | vs decoupled |\n|---|---|---|---|");
+    let timing = rollout_timing(c, base, 2000);
+    let fastest = timing.first().map_or(1.0, |t| t.2);
+    for (form, build, total) in &timing {
+        let _ = writeln!(out, "| {form:?} | {build:.1} | {total:.1} | {:.1}× |", total / fastest);
+    }
+    if options.ablations {
+        let _ = writeln!(out, "\n## Table II: penetration removal\n");
+        let _ = writeln!(
+            out,
+            "| removal | A success | A rollouts | A ms | B success | B rollouts | B ms | C success | C rollouts | C ms |\n|---|---|---|---|---|---|---|---|---|---|"
+        );
+        for removal in [false, true] {
+            let s = Settings { penetration_removal: removal, ..base.clone() };
+            let cells: Vec<String> = paper
+                .iter()
+                .map(|p| {
+                    let sum = Summary::of(p, &s, seeds);
+                    format!("{:.0} | {} | {}", sum.success_pct(), sum.rollouts(), sum.time())
+                })
+                .collect();
+            let _ = writeln!(out, "| {} | {} |", if removal { "on" } else { "off" }, cells.join(" | "));
+        }
+        let _ = writeln!(out, "\n## Table III: search method, reward and guidance (rollouts; success %)\n");
+        let _ = writeln!(out, "| search | reward | guided | A | B | C |\n|---|---|---|---|---|---|");
+        for (search, reward, guided) in [
+            (Search::Random, Reward::Dense, false),
+            (Search::Random, Reward::Dense, true),
+            (Search::Mcts, Reward::Sparse, false),
+            (Search::Mcts, Reward::Sparse, true),
+            (Search::Mcts, Reward::Dense, false),
+            (Search::Mcts, Reward::Dense, true),
+        ] {
+            let s = Settings { search, reward, guided, ..base.clone() };
+            let cells: Vec<String> = paper
+                .iter()
+                .map(|p| {
+                    let sum = Summary::of(p, &s, seeds);
+                    format!("{} ({:.0}%)", sum.rollouts(), sum.success_pct())
+                })
+                .collect();
+            let reward = if search == Search::Random { "—".to_string() } else { format!("{reward:?}") };
+            let _ = writeln!(
+                out,
+                "| {search:?} | {reward} | {} | {} |",
+                if guided { "yes" } else { "no" },
+                cells.join(" | ")
+            );
+        }
+        let _ = writeln!(
+            out,
+            "\n## The paper's method without this project's three additions (margin, prefixes, fingers)\n"
+        );
+        let _ = writeln!(out, "| | A | B | C |\n|---|---|---|---|");
+        let paper_settings = base.paper();
+        let own: Vec<String> =
+            paper.iter().map(|p| format!("{:.0}", Summary::of(p, &paper_settings, seeds).success_pct())).collect();
+        let ours: Vec<String> = paper
+            .iter()
+            .map(|p| format!("{:.0}", Summary::judged(p, &paper_settings, base, seeds).success_pct()))
+            .collect();
+        let _ = writeln!(out, "| success by the paper's rules (%) | {} |", own.join(" | "));
+        let _ = writeln!(out, "| success by this project's rules (%) | {} |", ours.join(" | "));
+    }
+    if options.generated > 0 {
+        let _ = writeln!(out, "\n## Generated suite ({} scenes, seed 0)\n", options.generated);
+        let _ = writeln!(
+            out,
+            "| scene | N | detected | fp | outlier | success | rollouts | ms | note |\n|---|---|---|---|---|---|---|---|---|"
+        );
+        let mut ok = 0;
+        let mut worst: f64 = 0.0;
+        for k in 0..options.generated {
+            let g = suite::generated(k);
+            let r = run_one(&g, &Settings { seed: 0, ..base.clone() });
+            ok += usize::from(r.success);
+            worst = worst.max(r.time_ms);
+            let fp = g.synth.sources.iter().filter(|s| matches!(s, crate::synth::Source::FalsePositive)).count();
+            let outliers = g.synth.sources.iter().filter(|s| matches!(s, crate::synth::Source::Outlier(_))).count();
+            let _ = writeln!(
+                out,
+                "| {} | {} | {} | {fp} | {outliers} | {} | {:.0} | {:.1} | {} |",
+                g.name,
+                g.synth.truth.prims.len(),
+                g.synth.true_detections().len(),
+                if r.success { "yes" } else { "NO" },
+                r.rollouts,
+                r.time_ms,
+                r.failure.unwrap_or_default()
+            );
+        }
+        let _ = writeln!(
+            out,
+            "\ngenerated: {ok}/{} successes ({:.0} %), slowest {worst:.0} ms",
+            options.generated,
+            100.0 * ok as f64 / options.generated as f64
+        );
+    }
+    out
+}

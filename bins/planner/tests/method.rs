@@ -1,0 +1,191 @@
+//! The method on the suite's structures, without shared memory: plans are solved, valid by
+//! the independent checks, and reproducible bit for bit; the solvers agree; the exact static
+//! check tells standing structures from falling ones.
+#![allow(clippy::unwrap_used)] // a test that cannot unwrap has failed
+
+use copycell_model::{Operator, PlanStatus};
+use copycell_planner::active_set::DiffQp;
+use copycell_planner::convex::{Program, Row};
+use copycell_planner::suite::{self, BenchScene};
+use copycell_planner::verify::{Flaw, verify};
+use copycell_planner::{QpForm, Settings, solve};
+use proptest::prelude::*;
+
+fn structures() -> Vec<BenchScene> {
+    suite::paper_structures()
+}
+
+#[test]
+fn a_b_and_c_are_solved_and_every_plan_passes_the_independent_checks() {
+    for s in structures() {
+        for seed in 0..4 {
+            let settings = Settings { seed, ..Settings::default() };
+            let (plan, _) = solve(&s.synth.scene, &settings, &|| false).unwrap();
+            assert_eq!(plan.status, PlanStatus::Solved, "{} seed {seed}", s.name);
+            assert_eq!(plan.steps.len(), s.synth.truth.prims.len());
+            verify(&s.synth.scene, &plan, &settings).unwrap();
+            let matched: Vec<usize> = plan.steps.iter().filter_map(|st| st.detection).collect();
+            for d in s.synth.true_detections() {
+                assert!(matched.contains(&d), "{} seed {seed}: detection {d} unmatched", s.name);
+            }
+        }
+    }
+}
+
+#[test]
+fn the_same_scene_settings_and_seed_give_the_same_plan_bit_for_bit() {
+    let c = &structures()[2];
+    let settings = Settings { seed: 7, ..Settings::default() };
+    let text = |p: &copycell_model::Plan| {
+        let mut p = p.clone();
+        p.elapsed_ms = 0.0;
+        p.to_json_string()
+    };
+    let a = solve(&c.synth.scene, &settings, &|| false).unwrap().0;
+    let b = solve(&c.synth.scene, &settings, &|| false).unwrap().0;
+    assert_eq!(text(&a), text(&b));
+    assert_eq!(a.id(), b.id());
+    // Another seed explores differently (it may or may not end at the same plan).
+    let other = solve(&c.synth.scene, &Settings { seed: 8, ..settings.clone() }, &|| false).unwrap().0;
+    assert_eq!(other.status, PlanStatus::Solved);
+}
+
+#[test]
+fn the_three_qp_forms_find_the_same_plans() {
+    let b = &structures()[1];
+    let plans: Vec<_> = [QpForm::Decoupled, QpForm::DecoupledClarabel, QpForm::Coupled]
+        .into_iter()
+        .map(|qp| solve(&b.synth.scene, &Settings { qp, ..Settings::default() }, &|| false).unwrap().0)
+        .collect();
+    for p in &plans[1..] {
+        assert_eq!(p.steps.len(), plans[0].steps.len());
+        for (a, b) in p.steps.iter().zip(&plans[0].steps) {
+            assert_eq!((a.object, a.operator, a.detection), (b.object, b.operator, b.detection));
+            // Matched primitives are pinned by their detections; clarabel resolves the light
+            // pull on inferred ones only to its tolerance.
+            if a.detection.is_some() {
+                assert!((a.place.position() - b.place.position()).norm() < 1e-4);
+            }
+        }
+    }
+}
+
+#[test]
+fn a_false_positive_ends_in_unmatched_detections_and_a_tilted_estimate_is_an_outlier() {
+    let mut scene = structures()[0].synth.scene.clone();
+    let extra = scene.target[0].clone();
+    let mut fp = extra.clone();
+    // A second detection of the first primitive's type floating in the air: no plan can match it.
+    fp.pose =
+        copycell_model::Pose::new(fp.pose.position() + nalgebra::Vector3::new(0.0, 0.3, 0.25), fp.pose.rotation());
+    scene.target.push(fp);
+    let mut tilted = extra;
+    tilted.pose = copycell_model::Pose::new(
+        tilted.pose.position() + nalgebra::Vector3::new(0.2, 0.0, 0.0),
+        nalgebra::UnitQuaternion::from_euler_angles(0.4, 0.0, 0.0),
+    );
+    scene.target.push(tilted);
+    let n = scene.target.len();
+    let (plan, _) = solve(&scene, &Settings::default(), &|| false).unwrap();
+    assert_eq!(plan.status, PlanStatus::Partial);
+    assert_eq!(plan.unmatched_detections, vec![n - 2, n - 1]);
+    assert_eq!(plan.steps.len(), 5);
+    verify(&scene, &plan, &Settings::default()).unwrap();
+}
+
+#[test]
+fn a_plan_that_only_stands_once_finished_is_refused_by_the_prefix_check() {
+    let a = &structures()[0];
+    let settings = Settings::default();
+    let (mut plan, _) = solve(&a.synth.scene, &settings, &|| false).unwrap();
+    verify(&a.synth.scene, &plan, &settings).unwrap();
+    // Shift the top cube off its support: the final structure then falls.
+    let last = plan.steps.len() - 1;
+    let p = plan.steps[last].place.position() + nalgebra::Vector3::new(0.0, 0.06, 0.0);
+    plan.steps[last].place = copycell_model::Pose::new(p, plan.steps[last].place.rotation());
+    assert!(
+        matches!(verify(&a.synth.scene, &plan, &settings), Err(Flaw::Falls(5))),
+        "{:?}",
+        verify(&a.synth.scene, &plan, &settings)
+    );
+    // Two pillars then the lintel: placing the lintel on one pillar only would fall.
+    let (mut plan, _) = solve(&a.synth.scene, &settings, &|| false).unwrap();
+    let bridge = plan.steps.iter().position(|s| s.operator == Operator::PutOnAlongY).unwrap();
+    plan.steps[bridge].operator = Operator::PutOn;
+    plan.steps[bridge].supports.truncate(1);
+    assert!(verify(&a.synth.scene, &plan, &settings).is_err());
+}
+
+#[test]
+fn a_primitive_wider_than_the_stroke_is_refused_with_a_clear_message() {
+    let scene = structures()[0].synth.scene.clone();
+    let mut settings = Settings::default();
+    settings.gripper.stroke_m = 0.04;
+    let e = solve(&scene, &settings, &|| false).unwrap_err().to_string();
+    assert!(e.contains("layout[") && e.contains("cannot hold it") && e.contains("stroke"), "{e}");
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 256, ..ProptestConfig::default() })]
+
+    /// The exact dual active-set solver and clarabel agree on random position problems.
+    #[test]
+    fn the_active_set_solver_agrees_with_clarabel(
+        n in 2usize..9,
+        weights in proptest::collection::vec(prop_oneof![Just(1e-4), 0.5f64..2.0], 9),
+        goals in proptest::collection::vec(-0.2f64..0.2, 9),
+        raw in proptest::collection::vec((0usize..9, 0usize..9, -0.05f64..0.1), 0..24),
+    ) {
+        let constraints: Vec<(usize, usize, f64)> =
+            raw.into_iter().map(|(i, j, b)| (i % n, j % n, b)).filter(|(i, j, _)| i != j).collect();
+        let qp = DiffQp {
+            h: weights[..n].iter().map(|w| 2.0 * w).collect(),
+            c: (0..n).map(|i| -2.0 * weights[i] * goals[i]).collect(),
+            constraints: constraints.clone(),
+        };
+        let mut prog = Program::new(n);
+        prog.p_diag = qp.h.clone();
+        prog.q = qp.c.clone();
+        for &(i, j, b) in &constraints {
+            prog.inequalities.push(Row::new(&[(i, 1.0), (j, -1.0)], b));
+        }
+        let objective = |x: &[f64]| -> f64 { (0..n).map(|i| 0.5 * qp.h[i] * x[i] * x[i] + qp.c[i] * x[i]).sum() };
+        match (qp.solve(), prog.solve()) {
+            (Ok(ours), Ok(theirs)) => {
+                for &(i, j, b) in &constraints {
+                    prop_assert!(ours[i] - ours[j] <= b + 1e-9, "ours violates x{} - x{} <= {}", i, j, b);
+                }
+                // Ours is exact: never worse than clarabel's, and equal to its tolerance.
+                let (fo, ft) = (objective(&ours), objective(&theirs));
+                prop_assert!(fo <= ft + 1e-9, "ours {} worse than clarabel's {}: {:?} vs {:?}", fo, ft, ours, theirs);
+                prop_assert!(ft - fo <= 1e-6 * (1.0 + fo.abs()), "{} vs {}", fo, ft);
+                for (a, b) in ours.iter().zip(&theirs) {
+                    prop_assert!((a - b).abs() < 0.02, "{:?} vs {:?}", ours, theirs);
+                }
+            }
+            (Err(_), Err(_)) => {}
+            (ours, theirs) => prop_assert!(false, "disagree: {:?} vs {:?}", ours, theirs),
+        }
+    }
+}
+
+/// The independent rigid-body simulation agrees that the suite's A, B and C stand
+/// (`cargo test -p copycell-planner --features physics`).
+#[cfg(feature = "physics")]
+#[test]
+fn rapier_builds_a_b_and_c_step_by_step_without_a_fall() {
+    for s in structures() {
+        let (plan, _) = solve(&s.synth.scene, &Settings::default(), &|| false).unwrap();
+        let moved = copycell_planner::physics::max_displacement(&s.synth.scene, &plan, 0.5);
+        assert!(moved.horizontal < copycell_planner::physics::FALL_THRESHOLD_M, "{}: {moved:?}", s.name);
+        // A plan placed off its support does fall there.
+        let mut off = plan.clone();
+        let last = (0..off.steps.len())
+            .max_by(|&a, &b| off.steps[a].place.position().z.total_cmp(&off.steps[b].place.position().z))
+            .unwrap();
+        let p = off.steps[last].place.position() + nalgebra::Vector3::new(0.0, 0.12, 0.0);
+        off.steps[last].place = copycell_model::Pose::new(p, off.steps[last].place.rotation());
+        let fell = copycell_planner::physics::max_displacement(&s.synth.scene, &off, 0.5);
+        assert!(fell.horizontal > 0.02 || fell.vertical > 0.02, "{}: {fell:?}", s.name);
+    }
+}
