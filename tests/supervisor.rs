@@ -122,7 +122,7 @@ fn once_exits_with_the_documented_codes() {
     let demo = cell_harness::repo().join("config/demo");
     let (code, text) = once(&cell, &demo);
     assert_eq!(code, 0, "{text}");
-    assert!(text.contains("perception published scene `demo`"), "{text}");
+    assert!(text.contains("planned scene a07fec83087cf549 in 11 steps"), "the planner planned the demo: {text}");
     assert!(cell.shm_files().is_empty(), "--once cleans up: {:#?}", cell.shm_files());
 
     // A malformed CSV in the scene folder: exit 2, naming the file and the line.
@@ -177,14 +177,15 @@ fn operator_commands_get_plain_answers() {
         let table = node.subscriber(&SUPERVISOR).unwrap();
         wait_for(TIMEOUT, "perception running", || process(&table, "perception").filter(|p| p.alive));
     }
-    // Alive in the table comes before serving: ask until perception has its server up.
+    // Alive in the table comes before serving: ask until perception and the planner have their servers up.
     let (out, text) = wait_for(TIMEOUT, "perception answering", || {
         let out = cell.command("copycell").arg("pause").arg("--config").arg(&cell.config_path).output().unwrap();
         let text = String::from_utf8_lossy(&out.stdout).into_owned();
-        text.contains("perception: not handled").then_some((out, text))
+        (text.contains("perception: not handled") && text.contains("planner: not handled")).then_some((out, text))
     });
     assert!(text.contains("perception: not handled: perception ingests scenes and has no build to pause"), "{text}");
-    assert!(text.contains("planner: not running (not built yet"), "{text}");
+    assert!(text.contains("planner: not handled: the planner plans scenes and has no build to pause"), "{text}");
+    assert!(text.contains("motion: not running (not built yet"), "{text}");
     assert_eq!(out.status.code(), Some(1), "nobody paused anything: {text}");
 
     // A second supervisor of the same instance refuses to start a second cell.
