@@ -41,12 +41,7 @@ pub fn structure_a(library: &Library) -> Truth {
 /// pillars behind the front ones.
 pub fn structure_b(library: &Library) -> Truth {
     let mut b = Blueprint::new(library);
-    let fl = b.table("pillar-60", false, [0.04, -0.045]);
-    let fr = b.table("pillar-60", false, [0.04, 0.045]);
-    let rl = b.table("pillar-60", false, [-0.04, -0.045]);
-    let rr = b.table("pillar-60", false, [-0.04, 0.045]);
-    let front = b.across("brick-120", true, fl, fr);
-    let rear = b.across("brick-120", true, rl, rr);
+    let (front, rear) = two_arches(&mut b);
     b.on("cube-40", false, front, [0.0, 0.02]);
     b.on("cube-40", false, rear, [0.0, -0.02]);
     b.truth
@@ -56,18 +51,23 @@ pub fn structure_b(library: &Library) -> Truth {
 /// and its lintel) is hidden behind the front one and under the deck.
 pub fn structure_c(library: &Library) -> Truth {
     let mut b = Blueprint::new(library);
-    let fl = b.table("pillar-60", false, [0.04, -0.045]);
-    let fr = b.table("pillar-60", false, [0.04, 0.045]);
-    let rl = b.table("pillar-60", false, [-0.04, -0.045]);
-    let rr = b.table("pillar-60", false, [-0.04, 0.045]);
-    let front = b.across("brick-120", true, fl, fr);
-    let rear = b.across("brick-120", true, rl, rr);
+    let (front, rear) = two_arches(&mut b);
     let deck = b.across("plate-160", false, rear, front);
     let cube = b.on("cube-40", false, deck, [0.0, 0.0]);
     let beam = b.on("brick-80", false, cube, [0.0, 0.0]);
     let post = b.on("pillar-60", false, beam, [0.0, 0.0]);
     b.on("brick-80", true, post, [0.0, 0.0]);
     b.truth
+}
+
+/// Four pillars and two lintels across them, one arch in front (+x) of the other: the base of
+/// B and C. Returns the front and rear lintels.
+fn two_arches(b: &mut Blueprint) -> (usize, usize) {
+    let fl = b.table("pillar-60", false, [0.04, -0.045]);
+    let fr = b.table("pillar-60", false, [0.04, 0.045]);
+    let rl = b.table("pillar-60", false, [-0.04, -0.045]);
+    let rr = b.table("pillar-60", false, [-0.04, 0.045]);
+    (b.across("brick-120", true, fl, fr), b.across("brick-120", true, rl, rr))
 }
 
 /// The camera the hand-made structures are seen with: in front (+x), 0.65 m away, 28° up.
