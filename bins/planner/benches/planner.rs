@@ -37,7 +37,7 @@ fn benches(c: &mut Criterion) {
             black_box(place(&problem, &settings, &state).map(|p| Matches::of(&problem, &state, &p).count()).ok())
         })
     });
-    let (plan, outcome) = copycell_planner::solve(&scene, &settings, &|| false).expect("C plans");
+    let (plan, outcome) = copycell_planner::solve(&scene, &settings, &mut || false).expect("C plans");
     assert_eq!(plan.steps.len(), 11);
     let best = outcome.best.expect("C is solved");
     c.bench_function("exact static check of every prefix, C (11 primitives)", |b| {
@@ -46,8 +46,8 @@ fn benches(c: &mut Criterion) {
                 &problem,
                 &best.state,
                 &best.placement,
-                settings.friction,
-                settings.stability_margin_m,
+                settings.planner.friction,
+                settings.planner.stability_margin_m,
                 true,
             ))
         })

@@ -28,55 +28,61 @@ pub struct Run {
     pub rollouts: f64,
     pub time_ms: f64,
     pub reward_per_rollout: f64,
-    /// The largest displacement in the physics check (m), when it ran.
-    pub moved_m: Option<f64>,
     pub failure: Option<String>,
 }
 
 /// Plans `scene` once and judges the plan by the same settings.
 pub fn run_one(scene: &BenchScene, settings: &Settings) -> Run {
-    run_judged(scene, settings, settings)
+    run_judged(scene, settings, &[settings]).swap_remove(0)
 }
 
-/// Plans `scene` with `settings`, and judges the plan by `judge`'s rules.
-pub fn run_judged(scene: &BenchScene, settings: &Settings, judge: &Settings) -> Run {
-    let (plan, outcome): (Plan, Outcome) = match solve(&scene.synth.scene, settings, &|| false) {
+/// Plans `scene` once with `settings`, and judges the plan by each of `judges`' rules.
+pub fn run_judged(scene: &BenchScene, settings: &Settings, judges: &[&Settings]) -> Vec<Run> {
+    let (plan, outcome): (Plan, Outcome) = match solve(&scene.synth.scene, settings, &mut || false) {
         Ok(r) => r,
-        Err(e) => return Run { failure: Some(e.to_string()), ..Run::default() },
+        Err(e) => return judges.iter().map(|_| Run { failure: Some(e.to_string()), ..Run::default() }).collect(),
     };
+    let rollouts = outcome.stats.rollouts.max(1) as f64;
+    judges
+        .iter()
+        .map(|judge| {
+            let failure = judge_plan(scene, &plan, &outcome, judge);
+            Run {
+                success: failure.is_none(),
+                rollouts: outcome.stats.rollouts as f64,
+                time_ms: outcome.elapsed_ms,
+                reward_per_rollout: outcome.stats.reward_sum / rollouts,
+                failure,
+            }
+        })
+        .collect()
+}
+
+/// Why `plan` is not a success by `judge`'s rules, if it is not.
+fn judge_plan(scene: &BenchScene, plan: &Plan, outcome: &Outcome, judge: &Settings) -> Option<String> {
     let matched: Vec<usize> = plan.steps.iter().filter_map(|s| s.detection).collect();
     let missing: Vec<usize> = scene.synth.true_detections().into_iter().filter(|d| !matched.contains(d)).collect();
-    let mut failure = None;
     if plan.steps.is_empty() {
-        failure = Some(format!("no plan ({:?})", outcome.stop));
-    } else if !missing.is_empty() {
-        failure = Some(format!("true detections {missing:?} unmatched"));
-    } else if let Err(flaw) = verify(&scene.synth.scene, &plan, judge) {
-        failure = Some(flaw.to_string());
+        return Some(format!("no plan ({:?})", outcome.stop));
     }
-    #[allow(unused_mut)]
-    let mut moved_m = None;
+    if !missing.is_empty() {
+        return Some(format!("true detections {missing:?} unmatched"));
+    }
+    if let Err(flaw) = verify(&scene.synth.scene, plan, judge) {
+        return Some(flaw.to_string());
+    }
     #[cfg(feature = "physics")]
-    if failure.is_none() {
-        let moved = crate::physics::max_displacement(&scene.synth.scene, &plan, settings.friction);
+    {
+        let moved = crate::physics::max_displacement(&scene.synth.scene, plan, judge.planner.friction);
         if moved.horizontal > crate::physics::FALL_THRESHOLD_M {
-            failure = Some(format!(
+            return Some(format!(
                 "moved {:.1} mm sideways ({:.1} mm down) in the physics check",
                 moved.horizontal * 1e3,
                 moved.vertical * 1e3
             ));
         }
-        moved_m = Some(moved.horizontal);
     }
-    let rollouts = outcome.stats.rollouts.max(1) as f64;
-    Run {
-        success: failure.is_none(),
-        rollouts: outcome.stats.rollouts as f64,
-        time_ms: outcome.elapsed_ms,
-        reward_per_rollout: outcome.stats.reward_sum / rollouts,
-        moved_m,
-        failure,
-    }
+    None
 }
 
 fn mean_std(values: &[f64]) -> (f64, f64) {
@@ -99,11 +105,17 @@ pub struct Summary {
 
 impl Summary {
     pub fn of(scene: &BenchScene, settings: &Settings, seeds: u64) -> Summary {
-        Summary::judged(scene, settings, settings, seeds)
+        Summary { runs: (0..seeds).map(|seed| run_one(scene, &settings.seeded(seed))).collect() }
     }
-    pub fn judged(scene: &BenchScene, settings: &Settings, judge: &Settings, seeds: u64) -> Summary {
-        let runs = (0..seeds).map(|seed| run_judged(scene, &Settings { seed, ..settings.clone() }, judge)).collect();
-        Summary { runs }
+    /// One summary per judge, of the same plans.
+    pub fn judged(scene: &BenchScene, settings: &Settings, judges: &[&Settings], seeds: u64) -> Vec<Summary> {
+        let mut summaries: Vec<Summary> = judges.iter().map(|_| Summary { runs: Vec::new() }).collect();
+        for seed in 0..seeds {
+            for (summary, run) in summaries.iter_mut().zip(run_judged(scene, &settings.seeded(seed), judges)) {
+                summary.runs.push(run);
+            }
+        }
+        summaries
     }
     fn field(&self, f: impl Fn(&Run) -> f64) -> Vec<f64> {
         self.runs.iter().map(f).collect()
@@ -168,7 +180,8 @@ pub fn bench(options: &BenchOptions, base: &Settings) -> String {
     let mut out = String::new();
     let paper = suite::paper_structures();
     let seeds = options.seeds;
-    let _ = writeln!(out, "# planner bench: {seeds} seeds per structure, budget {} rollouts", base.max_rollouts);
+    let _ =
+        writeln!(out, "# planner bench: {seeds} seeds per structure, budget {} rollouts", base.planner.max_rollouts);
     let _ = writeln!(
         out,
         "physics check: {}",
@@ -216,7 +229,7 @@ pub fn bench(options: &BenchOptions, base: &Settings) -> String {
             "| removal | A success | A rollouts | A ms | B success | B rollouts | B ms | C success | C rollouts | C ms |\n|---|---|---|---|---|---|---|---|---|---|"
         );
         for removal in [false, true] {
-            let s = Settings { penetration_removal: removal, ..base.clone() };
+            let s = base.with(|p| p.penetration_removal = removal);
             let cells: Vec<String> = paper
                 .iter()
                 .map(|p| {
@@ -236,7 +249,11 @@ pub fn bench(options: &BenchOptions, base: &Settings) -> String {
             (Search::Mcts, Reward::Dense, false),
             (Search::Mcts, Reward::Dense, true),
         ] {
-            let s = Settings { search, reward, guided, ..base.clone() };
+            let s = base.with(|p| {
+                p.search = search;
+                p.reward = reward;
+                p.guided = guided;
+            });
             let cells: Vec<String> = paper
                 .iter()
                 .map(|p| {
@@ -258,12 +275,12 @@ pub fn bench(options: &BenchOptions, base: &Settings) -> String {
         );
         let _ = writeln!(out, "| | A | B | C |\n|---|---|---|---|");
         let paper_settings = base.paper();
-        let own: Vec<String> =
-            paper.iter().map(|p| format!("{:.0}", Summary::of(p, &paper_settings, seeds).success_pct())).collect();
-        let ours: Vec<String> = paper
-            .iter()
-            .map(|p| format!("{:.0}", Summary::judged(p, &paper_settings, base, seeds).success_pct()))
-            .collect();
+        let (mut own, mut ours) = (Vec::new(), Vec::new());
+        for p in &paper {
+            let judged = Summary::judged(p, &paper_settings, &[&paper_settings, base], seeds);
+            own.push(format!("{:.0}", judged[0].success_pct()));
+            ours.push(format!("{:.0}", judged[1].success_pct()));
+        }
         let _ = writeln!(out, "| success by the paper's rules (%) | {} |", own.join(" | "));
         let _ = writeln!(out, "| success by this project's rules (%) | {} |", ours.join(" | "));
     }
@@ -277,7 +294,7 @@ pub fn bench(options: &BenchOptions, base: &Settings) -> String {
         let mut worst: f64 = 0.0;
         for k in 0..options.generated {
             let g = suite::generated(k);
-            let r = run_one(&g, &Settings { seed: 0, ..base.clone() });
+            let r = run_one(&g, &base.seeded(0));
             ok += usize::from(r.success);
             worst = worst.max(r.time_ms);
             let fp = g.synth.sources.iter().filter(|s| matches!(s, crate::synth::Source::FalsePositive)).count();

@@ -156,7 +156,7 @@ fn main() -> ExitCode {
                 Ok(s) => s,
                 Err(e) => return bad_input(&e),
             };
-            match solve(&scene, &settings, &|| false) {
+            match solve(&scene, &settings, &mut || false) {
                 Ok((plan, outcome)) => {
                     eprintln!(
                         "plan {} ({:?}): reward {:.3}, {} rollouts, {:.1} ms, stopped: {:?}",
@@ -207,17 +207,8 @@ fn main() -> ExitCode {
                 (None, Some(n)) if (1..=64).contains(&n) => {
                     let mut rng = synth::rng(seed);
                     synth::random_truth(&library, n, &mut rng, &Settings::default()).map(|truth| {
-                        let center = truth.prims.iter().map(|p| p.center).sum::<nalgebra::Vector3<f64>>()
-                            / truth.prims.len() as f64;
-                        let camera = synth::random_camera(&settings, center.into(), &mut rng);
-                        synth::synthesize(
-                            &format!("synth-n{n}-s{seed}"),
-                            &library,
-                            &truth,
-                            &camera,
-                            &settings,
-                            &mut rng,
-                        )
+                        let name = format!("synth-n{n}-s{seed}");
+                        synth::observe_at_random(&name, &library, &truth, &settings, &mut rng)
                     })
                 }
                 _ => None,
@@ -304,24 +295,24 @@ fn settings(args: &SearchArgs) -> Result<Settings, ExitCode> {
         None => Settings::default(),
     };
     if let Some(seed) = args.seed {
-        s.seed = seed;
+        s.planner.seed = seed;
     }
     if let Some(n) = args.max_rollouts {
         if n == 0 {
             eprintln!("error: --max-rollouts must be at least 1");
             return Err(ExitCode::from(exit::BAD_INPUT));
         }
-        s.max_rollouts = n;
+        s.planner.max_rollouts = n;
     }
     s.time_limit = args.time_limit_ms.map(Duration::from_millis);
     if let Some(search) = args.search {
-        s.search = match search {
+        s.planner.search = match search {
             SearchArg::Mcts => Search::Mcts,
             SearchArg::Random => Search::Random,
         };
     }
     if let Some(reward) = args.reward {
-        s.reward = match reward {
+        s.planner.reward = match reward {
             RewardArg::Dense => Reward::Dense,
             RewardArg::Sparse => Reward::Sparse,
         };
@@ -338,12 +329,12 @@ fn settings(args: &SearchArgs) -> Result<Settings, ExitCode> {
             eprintln!("error: --margin {m} must be zero or a positive length");
             return Err(ExitCode::from(exit::BAD_INPUT));
         }
-        s.stability_margin_m = m;
+        s.planner.stability_margin_m = m;
     }
-    s.guided &= !args.unguided;
-    s.penetration_removal &= !args.no_penetration_removal;
-    s.check_prefixes &= !args.no_prefix_check;
-    s.gripper_clearance &= !args.no_gripper_clearance;
+    s.planner.guided &= !args.unguided;
+    s.planner.penetration_removal &= !args.no_penetration_removal;
+    s.planner.check_prefixes &= !args.no_prefix_check;
+    s.planner.gripper_clearance &= !args.no_gripper_clearance;
     Ok(s)
 }
 

@@ -11,7 +11,11 @@ use copycell_geometry::Axis;
 
 /// Plans `scene`: the whole method, from a validated scene to a plan. `cancel` is polled
 /// between rollouts (a cancelled search returns the best plan so far).
-pub fn solve(scene: &Scene, settings: &Settings, cancel: &dyn Fn() -> bool) -> Result<(Plan, Outcome), ProblemError> {
+pub fn solve(
+    scene: &Scene,
+    settings: &Settings,
+    cancel: &mut dyn FnMut() -> bool,
+) -> Result<(Plan, Outcome), ProblemError> {
     let problem = Problem::new(scene, settings)?;
     let outcome = search(&problem, settings, cancel);
     let plan = to_plan(&problem, settings, &outcome);
@@ -25,7 +29,7 @@ pub fn to_plan(problem: &Problem, settings: &Settings, outcome: &Outcome) -> Pla
         reward: 0.0,
         rollouts: outcome.stats.rollouts,
         elapsed_ms: outcome.elapsed_ms,
-        seed: settings.seed,
+        seed: settings.planner.seed,
         steps: Vec::new(),
         unmatched_detections: Vec::new(),
     };
@@ -34,7 +38,7 @@ pub fn to_plan(problem: &Problem, settings: &Settings, outcome: &Outcome) -> Pla
         None => unmatched.extend(problem.targets.iter().map(|t| t.index)),
         Some(best) => {
             plan.steps = steps(problem, best);
-            plan.reward = best.matches.reward(settings.reward);
+            plan.reward = best.matches.reward(settings.planner.reward);
             let all = best.matches.count() == problem.targets.len();
             plan.status = if all && problem.outliers.is_empty() { PlanStatus::Solved } else { PlanStatus::Partial };
             for (t, m) in best.matches.by_target.iter().enumerate() {

@@ -91,14 +91,13 @@ pub struct Goal {
 /// that towards the detections it rests on; failing that, out of the way ([`Problem::aside`]).
 pub fn place(problem: &Problem, settings: &Settings, state: &State) -> Result<Placement, PlacementError> {
     let n = problem.n();
-    let target_xy = |p: u8| -> Option<Vector2<f64>> {
-        state
-            .steps
-            .iter()
-            .find(|a| a.prim == p)
-            .and_then(|a| a.target)
-            .map(|t| problem.targets[t as usize].position.xy())
-    };
+    let mut matched: Vec<Option<Vector2<f64>>> = vec![None; n];
+    let mut support_of = vec![Support::Table; n];
+    for a in &state.steps {
+        matched[a.prim as usize] = a.target.map(|t| problem.targets[t as usize].position.xy());
+        support_of[a.prim as usize] = a.support;
+    }
+    let target_xy = |p: u8| matched[p as usize];
     let mut above = vec![(Vector2::zeros(), 0usize); n];
     for a in state.steps.iter().rev() {
         let own = target_xy(a.prim).map_or((Vector2::zeros(), 0), |xy| (xy, 1));
@@ -118,14 +117,11 @@ pub fn place(problem: &Problem, settings: &Settings, state: &State) -> Result<Pl
             if count > 0 {
                 return Goal { weight: INFERRED_WEIGHT, xy: sum / count as f64 };
             }
-            let below: Vec<Vector2<f64>> = state
-                .steps
-                .iter()
-                .find(|a| a.prim == p)
-                .map(|a| a.support.supports().filter_map(target_xy).collect())
-                .unwrap_or_default();
-            let xy =
-                if below.is_empty() { problem.aside } else { below.iter().sum::<Vector2<f64>>() / below.len() as f64 };
+            let (sum, count) = support_of[p as usize]
+                .supports()
+                .filter_map(target_xy)
+                .fold((Vector2::zeros(), 0usize), |(s, c), xy| (s + xy, c + 1));
+            let xy = if count == 0 { problem.aside } else { sum / count as f64 };
             Goal { weight: INFERRED_WEIGHT, xy }
         })
         .collect();
@@ -172,11 +168,11 @@ pub fn place_towards(
         let identity: Vec<usize> = (0..state.steps.len()).collect();
         let mut placement = Placement { centers, order: identity.clone(), solves };
         let mut separations = penetrations(problem, state, &placement);
-        if !separations.is_empty() && !settings.penetration_removal {
+        if !separations.is_empty() && !settings.planner.penetration_removal {
             return Err(PlacementError::Penetrating);
         }
         if separations.is_empty() {
-            if !settings.gripper_clearance {
+            if !settings.planner.gripper_clearance {
                 return Ok(placement);
             }
             if let Some(order) = sequence(problem, settings, state, &placement) {
@@ -257,7 +253,7 @@ fn stability_constraints(problem: &Problem, state: &State, rules: &Rules) -> [Ve
 /// `gripper_clearance` the open fingers of each primitive against those placed before it.
 pub fn separations(problem: &Problem, settings: &Settings, state: &State, placement: &Placement) -> Vec<Separation> {
     let mut out = penetrations(problem, state, placement);
-    if settings.gripper_clearance {
+    if settings.planner.gripper_clearance {
         out.extend(finger_conflicts(problem, settings, state, placement, &placement.order));
     }
     out

@@ -19,6 +19,8 @@ pub enum ProblemError {
     TooManyPrimitives(usize),
     #[error("target: {0} detections; the planner handles at most {MAX_PRIMITIVES}")]
     TooManyDetections(usize),
+    #[error("{at}: unknown type `{type_name}`: not in the scene's library")]
+    UnknownType { at: String, type_name: Name },
     #[error("layout[{index}] (`{id}`, a {type_name}): the gripper cannot hold it: {reason}")]
     Ungraspable { index: usize, id: Name, type_name: Name, reason: String },
 }
@@ -90,14 +92,17 @@ impl Problem {
         }
         let mut types: Vec<TypeInfo> = Vec::new();
         let mut prims = Vec::with_capacity(scene.layout.len());
-        for p in &scene.layout {
-            prims.push(Primitive { id: p.id, ty: type_index(&mut types, scene, p.type_name), pick: p.pose });
+        for (i, p) in scene.layout.iter().enumerate() {
+            let ty = type_index(&mut types, scene, p.type_name)
+                .ok_or_else(|| unknown(format!("layout[{i}]"), p.type_name))?;
+            prims.push(Primitive { id: p.id, ty, pick: p.pose });
         }
         let mut targets = Vec::new();
         let mut outliers = Vec::new();
-        let max_tilt = settings.max_tilt_deg.to_radians();
+        let max_tilt = settings.planner.max_tilt_deg.to_radians();
         for (index, d) in scene.target.iter().enumerate() {
-            let ty = type_index(&mut types, scene, d.type_name);
+            let ty = type_index(&mut types, scene, d.type_name)
+                .ok_or_else(|| unknown(format!("target[{index}]"), d.type_name))?;
             let upright = manhattan::snap(&d.pose.rotation(), &types[ty].size);
             if upright.tilt_rad > max_tilt {
                 outliers.push(index);
@@ -105,7 +110,7 @@ impl Problem {
             }
             targets.push(Target { index, ty, position: d.pose.position(), rotated: upright.orientation.rotated });
         }
-        if settings.gripper_clearance {
+        if settings.planner.gripper_clearance {
             for (index, p) in prims.iter().enumerate() {
                 let t = &types[p.ty];
                 if let Err(e) = Grasp::of(&settings.gripper, &t.size, false) {
@@ -233,16 +238,19 @@ impl Problem {
     }
 }
 
-/// The index of type `name` in `types`, adding it from the scene's library when new.
-fn type_index(types: &mut Vec<TypeInfo>, scene: &Scene, name: Name) -> usize {
+/// The index of type `name` in `types`, adding it from the scene's library when new; `None`
+/// if the library does not have it (a scene that skipped `Scene::validate`).
+fn type_index(types: &mut Vec<TypeInfo>, scene: &Scene, name: Name) -> Option<usize> {
     if let Some(i) = types.iter().position(|t| t.name == name) {
-        return i;
+        return Some(i);
     }
-    // Scene::validate guarantees every type is in the library.
-    let t = scene.library.get(name.as_str());
-    let (size, mass_kg) = t.map_or((Vector3::repeat(0.01), 0.01), |t| (t.size, t.mass_kg));
-    types.push(TypeInfo { name, size, mass_kg, square: (size.x - size.y).abs() <= 1e-6 });
-    types.len() - 1
+    let t = scene.library.get(name.as_str())?;
+    types.push(TypeInfo { name, size: t.size, mass_kg: t.mass_kg, square: (t.size.x - t.size.y).abs() <= 1e-6 });
+    Some(types.len() - 1)
+}
+
+fn unknown(at: String, type_name: Name) -> ProblemError {
+    ProblemError::UnknownType { at, type_name }
 }
 
 /// Whether some subset of `values` sums to within `tolerance` of `goal`.

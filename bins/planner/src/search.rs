@@ -41,6 +41,8 @@ pub enum StopReason {
     Matched,
     Budget,
     TimeLimit,
+    /// The caller asked (a newer scene arrived).
+    Cancelled,
     /// Every build order the filter admits was tried.
     Exhausted,
     /// No better plan for `patience_rollouts` rollouts.
@@ -69,19 +71,19 @@ pub struct Outcome {
 }
 
 /// Runs the configured search on `problem`. `cancel` is polled between rollouts.
-pub fn search(problem: &Problem, settings: &Settings, cancel: &dyn Fn() -> bool) -> Outcome {
+pub fn search(problem: &Problem, settings: &Settings, cancel: &mut dyn FnMut() -> bool) -> Outcome {
     let started = Instant::now();
     let mut run = Run {
         problem,
         settings,
         rules: Rules::new(problem, settings),
-        rng: SmallRng::seed_from_u64(settings.seed),
+        rng: SmallRng::seed_from_u64(settings.planner.seed),
         best: None,
         best_at: 0,
         stats: Stats::default(),
         scratch: Scratch::default(),
     };
-    let stop = match settings.search {
+    let stop = match settings.planner.search {
         Search::Mcts => run.mcts(started, cancel),
         Search::Random => run.random(started, cancel),
     };
@@ -123,17 +125,23 @@ struct Run<'a> {
 
 impl Run<'_> {
     /// Whether the search should stop before the next rollout.
-    fn should_stop(&self, started: Instant, cancel: &dyn Fn() -> bool) -> Option<StopReason> {
+    fn should_stop(&self, started: Instant, cancel: &mut dyn FnMut() -> bool) -> Option<StopReason> {
         let s = self.settings;
         if let Some(best) = &self.best
             && best.matches.count() >= self.problem.matchable
         {
             return Some(StopReason::Matched);
         }
-        if self.stats.rollouts >= s.max_rollouts || cancel() {
+        if self.stats.rollouts >= s.planner.max_rollouts {
             return Some(StopReason::Budget);
         }
-        if s.patience_rollouts > 0 && self.best.is_some() && self.stats.rollouts - self.best_at >= s.patience_rollouts {
+        if cancel() {
+            return Some(StopReason::Cancelled);
+        }
+        if s.planner.patience_rollouts > 0
+            && self.best.is_some()
+            && self.stats.rollouts - self.best_at >= s.planner.patience_rollouts
+        {
             return Some(StopReason::Patience);
         }
         if let Some(limit) = s.time_limit
@@ -144,7 +152,7 @@ impl Run<'_> {
         None
     }
 
-    fn random(&mut self, started: Instant, cancel: &dyn Fn() -> bool) -> StopReason {
+    fn random(&mut self, started: Instant, cancel: &mut dyn FnMut() -> bool) -> StopReason {
         loop {
             if let Some(stop) = self.should_stop(started, cancel) {
                 return stop;
@@ -155,7 +163,7 @@ impl Run<'_> {
         }
     }
 
-    fn mcts(&mut self, started: Instant, cancel: &dyn Fn() -> bool) -> StopReason {
+    fn mcts(&mut self, started: Instant, cancel: &mut dyn FnMut() -> bool) -> StopReason {
         let mut nodes = vec![Node::new(None)];
         let mut path: Vec<u32> = Vec::new();
         loop {
@@ -182,7 +190,7 @@ impl Run<'_> {
                 if untried > 0 {
                     let pick = {
                         let list = nodes[node].untried.as_deref().unwrap_or(&[]);
-                        pick_guided(list, self.settings.guided, &mut self.rng)
+                        pick_guided(list, self.settings.planner.guided, &mut self.rng)
                     };
                     let action = nodes[node].untried.as_mut().map(|u| u.swap_remove(pick));
                     let Some(action) = action else { break };
@@ -248,7 +256,7 @@ impl Run<'_> {
             let items = &mut self.scratch.items;
             shuffle(items, &mut self.rng);
             let mut chosen = None;
-            if self.settings.guided {
+            if self.settings.planner.guided {
                 for item in items.iter().filter(|i| i.target.is_some()) {
                     self.scratch.actions.clear();
                     state.supports_for(problem, &self.rules, *item, None, &mut self.scratch.actions);
@@ -259,7 +267,7 @@ impl Run<'_> {
                 }
             }
             if chosen.is_none() {
-                let skip_targets = self.settings.guided;
+                let skip_targets = self.settings.planner.guided;
                 'items: for item in items.iter().filter(|i| !(skip_targets && i.target.is_some())) {
                     let mut kinds = SupportKind::ALL;
                     shuffle(&mut kinds, &mut self.rng);
@@ -308,13 +316,19 @@ impl Run<'_> {
             (reordered, Placement { order, ..placement })
         };
         let matches = Matches::of(self.problem, &state, &placement);
-        let mut reward = matches.reward(self.settings.reward);
+        let mut reward = matches.reward(self.settings.planner.reward);
         let improves = self.best.as_ref().is_none_or(|b| matches.count() > b.matches.count());
         if improves {
             self.stats.stability_checks += 1;
             let s = self.settings;
-            match stability::check(self.problem, &state, &placement, s.friction, s.stability_margin_m, s.check_prefixes)
-            {
+            match stability::check(
+                self.problem,
+                &state,
+                &placement,
+                s.planner.friction,
+                s.planner.stability_margin_m,
+                s.planner.check_prefixes,
+            ) {
                 Stability::Stands => {
                     self.best = Some(Candidate { state, placement, matches });
                     self.best_at = self.stats.rollouts;

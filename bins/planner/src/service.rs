@@ -50,22 +50,19 @@ impl Planner {
         if self.last_scene == Some(id) {
             return Planned::AlreadyPlanned;
         }
-        let cancelled = std::cell::Cell::new(false);
-        let cancel_cell = std::cell::RefCell::new(cancel);
-        let poll = || {
-            if !cancelled.get() && (cancel_cell.borrow_mut())() {
-                cancelled.set(true);
-            }
-            cancelled.get()
+        let mut cancelled = false;
+        let mut poll = || {
+            cancelled = cancelled || cancel();
+            cancelled
         };
-        let plan = match solve(scene, &self.settings, &poll) {
+        let plan = match solve(scene, &self.settings, &mut poll) {
             Ok((plan, _)) => plan,
             Err(e) => {
                 tracing::error!("scene `{}` ({id}) cannot be planned: {e}", scene.name);
                 failed_plan(id, &self.settings)
             }
         };
-        if cancelled.get() {
+        if cancelled {
             return Planned::Cancelled;
         }
         self.last_scene = Some(id);
@@ -86,7 +83,7 @@ fn failed_plan(scene: ContentId, settings: &Settings) -> Plan {
         reward: 0.0,
         rollouts: 0,
         elapsed_ms: 0.0,
-        seed: settings.seed,
+        seed: settings.planner.seed,
         steps: Vec::new(),
         unmatched_detections: Vec::new(),
     }

@@ -3,8 +3,8 @@
 
 use std::time::Duration;
 
-use copycell_config::{CellConfig, PlannerSection};
-pub use copycell_config::{Reward, Search};
+use copycell_config::CellConfig;
+pub use copycell_config::{PlannerSection, Reward, Search};
 use copycell_geometry::Gripper;
 
 /// How the position QP is posed and solved (the benchmark compares all three).
@@ -33,24 +33,12 @@ impl QpForm {
 
 #[derive(Clone, Debug, PartialEq)]
 pub struct Settings {
-    pub seed: u64,
-    /// The rollout budget.
-    pub max_rollouts: u64,
+    /// `[planner]` of `cell.toml`: seed, rollout budget, search, reward and the safety rules.
+    pub planner: PlannerSection,
+    /// `[gripper]`: the fingers that must stay clear of what is built.
+    pub gripper: Gripper,
     /// A wall-clock limit for interactive use only: a plan made under one is not reproducible.
     pub time_limit: Option<Duration>,
-    pub search: Search,
-    pub reward: Reward,
-    /// Favour operators on detected primitives, whenever there are any.
-    pub guided: bool,
-    pub penetration_removal: bool,
-    pub stability_margin_m: f64,
-    pub min_contact_m: f64,
-    pub friction: f64,
-    pub check_prefixes: bool,
-    pub gripper_clearance: bool,
-    pub max_tilt_deg: f64,
-    pub patience_rollouts: u64,
-    pub gripper: Gripper,
     pub qp: QpForm,
 }
 
@@ -61,33 +49,32 @@ impl Default for Settings {
 }
 
 impl Settings {
-    pub fn from_sections(p: &PlannerSection, gripper: &Gripper) -> Settings {
-        Settings {
-            seed: p.seed,
-            max_rollouts: p.max_rollouts,
-            time_limit: None,
-            search: p.search,
-            reward: p.reward,
-            guided: p.guided,
-            penetration_removal: p.penetration_removal,
-            stability_margin_m: p.stability_margin_m,
-            min_contact_m: p.min_contact_m,
-            friction: p.friction,
-            check_prefixes: p.check_prefixes,
-            gripper_clearance: p.gripper_clearance,
-            max_tilt_deg: p.max_tilt_deg,
-            patience_rollouts: p.patience_rollouts,
-            gripper: *gripper,
-            qp: QpForm::Decoupled,
-        }
+    pub fn from_sections(planner: &PlannerSection, gripper: &Gripper) -> Settings {
+        Settings { planner: planner.clone(), gripper: *gripper, time_limit: None, qp: QpForm::Decoupled }
     }
 
     pub fn from_config(config: &CellConfig) -> Settings {
         Settings::from_sections(&config.planner, &config.gripper)
     }
 
+    /// These settings with `[planner]` changed by `change`.
+    pub fn with(&self, change: impl FnOnce(&mut PlannerSection)) -> Settings {
+        let mut s = self.clone();
+        change(&mut s.planner);
+        s
+    }
+
+    /// These settings with another seed.
+    pub fn seeded(&self, seed: u64) -> Settings {
+        self.with(|p| p.seed = seed)
+    }
+
     /// The paper's method as published: none of the three additions for real builds.
     pub fn paper(&self) -> Settings {
-        Settings { stability_margin_m: 0.0, check_prefixes: false, gripper_clearance: false, ..self.clone() }
+        self.with(|p| {
+            p.stability_margin_m = 0.0;
+            p.check_prefixes = false;
+            p.gripper_clearance = false;
+        })
     }
 }

@@ -82,7 +82,11 @@ pub struct Rules {
 
 impl Rules {
     pub fn new(problem: &Problem, settings: &Settings) -> Rules {
-        Rules { margin: settings.stability_margin_m, min_contact: settings.min_contact_m, epsilon: problem.epsilon_m }
+        Rules {
+            margin: settings.planner.stability_margin_m,
+            min_contact: settings.planner.min_contact_m,
+            epsilon: problem.epsilon_m,
+        }
     }
 }
 

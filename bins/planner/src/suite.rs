@@ -116,9 +116,7 @@ pub fn generated(k: usize) -> BenchScene {
         outliers: usize::from(k % 5 == 3),
         ..SynthSettings::default()
     };
-    let center = truth.prims.iter().map(|p| p.center).sum::<Vector3<f64>>() / truth.prims.len() as f64;
-    let camera = synth::random_camera(&synth_settings, Point3::from(center), &mut rng);
     let name = format!("gen-{k:02}-n{n}");
-    let synth = synth::synthesize(&name, &library, &truth, &camera, &synth_settings, &mut rng);
+    let synth = synth::observe_at_random(&name, &library, &truth, &synth_settings, &mut rng);
     BenchScene { name, synth }
 }

@@ -180,6 +180,19 @@ pub fn random_camera(settings: &SynthSettings, at: Point3<f64>, rng: &mut SmallR
     look_at(eye, at)
 }
 
+/// `truth` seen by a camera placed at random (within `settings`) around its centre.
+pub fn observe_at_random(
+    name: &str,
+    library: &Library,
+    truth: &Truth,
+    settings: &SynthSettings,
+    rng: &mut SmallRng,
+) -> Synthesized {
+    let center = truth.prims.iter().map(|p| p.center).sum::<Vector3<f64>>() / truth.prims.len().max(1) as f64;
+    let camera = random_camera(settings, Point3::from(center), rng);
+    synthesize(name, library, truth, &camera, settings, rng)
+}
+
 /// A standard normal sample (Box-Muller).
 fn gaussian(rng: &mut SmallRng) -> f64 {
     let u: f64 = rng.random_range(f64::EPSILON..1.0);
@@ -359,7 +372,14 @@ pub fn random_truth(library: &Library, n: usize, rng: &mut SmallRng, settings: &
                 }
                 let Ok(placement) = place_towards(&problem, settings, &next, &trial) else { continue };
                 let k = next.steps.len();
-                if stability::stands(&problem, &next, &placement, k, settings.friction, settings.stability_margin_m) {
+                if stability::stands(
+                    &problem,
+                    &next,
+                    &placement,
+                    k,
+                    settings.planner.friction,
+                    settings.planner.stability_margin_m,
+                ) {
                     goals = trial;
                     centers = placement.centers.iter().map(|c| c.xy()).collect();
                     grown = Some(next);
@@ -375,9 +395,14 @@ pub fn random_truth(library: &Library, n: usize, rng: &mut SmallRng, settings: &
             continue;
         }
         let Ok(placement) = place_towards(&problem, settings, &state, &goals) else { continue };
-        let _ = &centers;
-        let stands =
-            stability::check(&problem, &state, &placement, settings.friction, settings.stability_margin_m, true);
+        let stands = stability::check(
+            &problem,
+            &state,
+            &placement,
+            settings.planner.friction,
+            settings.planner.stability_margin_m,
+            true,
+        );
         if stands != Stability::Stands {
             continue;
         }

@@ -24,6 +24,8 @@ pub enum Flaw {
     Twice { step: usize, id: Name },
     #[error("steps[{step}]: support `{id}` is not placed yet")]
     Unsupported { step: usize, id: Name },
+    #[error("steps[{step}]: {operator:?} cannot rest on {count} supports")]
+    Supports { step: usize, operator: Operator, count: usize },
     #[error("the layout primitive `{0}` is never placed")]
     Unused(Name),
     #[error("steps[{step}]: `{id}` is at z = {z:.4} m, but its supports put it at {expected:.4} m")]
@@ -58,7 +60,7 @@ pub fn verify(scene: &Scene, plan: &Plan, settings: &Settings) -> Result<(), Fla
             (Operator::PutOn, [b]) => Support::On(*b),
             (Operator::PutOnAlongX, [l, h]) => Support::Along { axis: Axis::X, low: *l, high: *h },
             (Operator::PutOnAlongY, [l, h]) => Support::Along { axis: Axis::Y, low: *l, high: *h },
-            _ => return Err(Flaw::Unsupported { step, id: s.object }),
+            (operator, list) => return Err(Flaw::Supports { step, operator, count: list.len() }),
         };
         let action = Action { prim, target: None, rotated: s.rotated, support };
         let expected = state.height_of(&problem, &action);
@@ -81,9 +83,9 @@ pub fn verify(scene: &Scene, plan: &Plan, settings: &Settings) -> Result<(), Fla
         &problem,
         &state,
         &placement,
-        settings.friction,
-        settings.stability_margin_m,
-        settings.check_prefixes,
+        settings.planner.friction,
+        settings.planner.stability_margin_m,
+        settings.planner.check_prefixes,
     ) {
         Stability::Stands => Ok(()),
         Stability::Falls { steps } => Err(Flaw::Falls(steps)),

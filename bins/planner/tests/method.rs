@@ -19,8 +19,8 @@ fn structures() -> Vec<BenchScene> {
 fn a_b_and_c_are_solved_and_every_plan_passes_the_independent_checks() {
     for s in structures() {
         for seed in 0..4 {
-            let settings = Settings { seed, ..Settings::default() };
-            let (plan, _) = solve(&s.synth.scene, &settings, &|| false).unwrap();
+            let settings = Settings::default().seeded(seed);
+            let (plan, _) = solve(&s.synth.scene, &settings, &mut || false).unwrap();
             assert_eq!(plan.status, PlanStatus::Solved, "{} seed {seed}", s.name);
             assert_eq!(plan.steps.len(), s.synth.truth.prims.len());
             verify(&s.synth.scene, &plan, &settings).unwrap();
@@ -35,18 +35,18 @@ fn a_b_and_c_are_solved_and_every_plan_passes_the_independent_checks() {
 #[test]
 fn the_same_scene_settings_and_seed_give_the_same_plan_bit_for_bit() {
     let c = &structures()[2];
-    let settings = Settings { seed: 7, ..Settings::default() };
+    let settings = Settings::default().seeded(7);
     let text = |p: &copycell_model::Plan| {
         let mut p = p.clone();
         p.elapsed_ms = 0.0;
         p.to_json_string()
     };
-    let a = solve(&c.synth.scene, &settings, &|| false).unwrap().0;
-    let b = solve(&c.synth.scene, &settings, &|| false).unwrap().0;
+    let a = solve(&c.synth.scene, &settings, &mut || false).unwrap().0;
+    let b = solve(&c.synth.scene, &settings, &mut || false).unwrap().0;
     assert_eq!(text(&a), text(&b));
     assert_eq!(a.id(), b.id());
     // Another seed explores differently (it may or may not end at the same plan).
-    let other = solve(&c.synth.scene, &Settings { seed: 8, ..settings.clone() }, &|| false).unwrap().0;
+    let other = solve(&c.synth.scene, &settings.seeded(8), &mut || false).unwrap().0;
     assert_eq!(other.status, PlanStatus::Solved);
 }
 
@@ -55,7 +55,7 @@ fn the_three_qp_forms_find_the_same_plans() {
     let b = &structures()[1];
     let plans: Vec<_> = [QpForm::Decoupled, QpForm::DecoupledClarabel, QpForm::Coupled]
         .into_iter()
-        .map(|qp| solve(&b.synth.scene, &Settings { qp, ..Settings::default() }, &|| false).unwrap().0)
+        .map(|qp| solve(&b.synth.scene, &Settings { qp, ..Settings::default() }, &mut || false).unwrap().0)
         .collect();
     for p in &plans[1..] {
         assert_eq!(p.steps.len(), plans[0].steps.len());
@@ -86,7 +86,7 @@ fn a_false_positive_ends_in_unmatched_detections_and_a_tilted_estimate_is_an_out
     );
     scene.target.push(tilted);
     let n = scene.target.len();
-    let (plan, _) = solve(&scene, &Settings::default(), &|| false).unwrap();
+    let (plan, _) = solve(&scene, &Settings::default(), &mut || false).unwrap();
     assert_eq!(plan.status, PlanStatus::Partial);
     assert_eq!(plan.unmatched_detections, vec![n - 2, n - 1]);
     assert_eq!(plan.steps.len(), 5);
@@ -97,7 +97,7 @@ fn a_false_positive_ends_in_unmatched_detections_and_a_tilted_estimate_is_an_out
 fn a_plan_that_only_stands_once_finished_is_refused_by_the_prefix_check() {
     let a = &structures()[0];
     let settings = Settings::default();
-    let (mut plan, _) = solve(&a.synth.scene, &settings, &|| false).unwrap();
+    let (mut plan, _) = solve(&a.synth.scene, &settings, &mut || false).unwrap();
     verify(&a.synth.scene, &plan, &settings).unwrap();
     // Shift the top cube off its support: the final structure then falls.
     let last = plan.steps.len() - 1;
@@ -109,7 +109,7 @@ fn a_plan_that_only_stands_once_finished_is_refused_by_the_prefix_check() {
         verify(&a.synth.scene, &plan, &settings)
     );
     // Two pillars then the lintel: placing the lintel on one pillar only would fall.
-    let (mut plan, _) = solve(&a.synth.scene, &settings, &|| false).unwrap();
+    let (mut plan, _) = solve(&a.synth.scene, &settings, &mut || false).unwrap();
     let bridge = plan.steps.iter().position(|s| s.operator == Operator::PutOnAlongY).unwrap();
     plan.steps[bridge].operator = Operator::PutOn;
     plan.steps[bridge].supports.truncate(1);
@@ -121,7 +121,7 @@ fn a_primitive_wider_than_the_stroke_is_refused_with_a_clear_message() {
     let scene = structures()[0].synth.scene.clone();
     let mut settings = Settings::default();
     settings.gripper.stroke_m = 0.04;
-    let e = solve(&scene, &settings, &|| false).unwrap_err().to_string();
+    let e = solve(&scene, &settings, &mut || false).unwrap_err().to_string();
     assert!(e.contains("layout[") && e.contains("cannot hold it") && e.contains("stroke"), "{e}");
 }
 
@@ -175,7 +175,7 @@ proptest! {
 #[test]
 fn rapier_builds_a_b_and_c_step_by_step_without_a_fall() {
     for s in structures() {
-        let (plan, _) = solve(&s.synth.scene, &Settings::default(), &|| false).unwrap();
+        let (plan, _) = solve(&s.synth.scene, &Settings::default(), &mut || false).unwrap();
         let moved = copycell_planner::physics::max_displacement(&s.synth.scene, &plan, 0.5);
         assert!(moved.horizontal < copycell_planner::physics::FALL_THRESHOLD_M, "{}: {moved:?}", s.name);
         // A plan placed off its support does fall there.

@@ -297,7 +297,7 @@ pub enum Reward {
     Sparse,
 }
 
-#[derive(Clone, Debug, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct PlannerSection {
     pub seed: u64,
