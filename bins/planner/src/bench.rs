@@ -275,14 +275,22 @@ pub fn bench(options: &BenchOptions, base: &Settings) -> String {
         );
         let _ = writeln!(out, "| | A | B | C |\n|---|---|---|---|");
         let paper_settings = base.paper();
-        let (mut own, mut ours) = (Vec::new(), Vec::new());
+        let (mut own, mut ours, mut why) = (Vec::new(), Vec::new(), Vec::new());
         for p in &paper {
             let judged = Summary::judged(p, &paper_settings, &[&paper_settings, base], seeds);
             own.push(format!("{:.0}", judged[0].success_pct()));
             ours.push(format!("{:.0}", judged[1].success_pct()));
+            for (rules, summary) in ["its own", "this project's"].iter().zip(&judged) {
+                if let Some(f) = summary.failures().first() {
+                    why.push(format!("- {} by {rules} rules: {f}", p.name));
+                }
+            }
         }
         let _ = writeln!(out, "| success by the paper's rules (%) | {} |", own.join(" | "));
         let _ = writeln!(out, "| success by this project's rules (%) | {} |", ours.join(" | "));
+        for w in why {
+            let _ = writeln!(out, "{w}");
+        }
     }
     if options.generated > 0 {
         let _ = writeln!(out, "\n## Generated suite ({} scenes, seed 0)\n", options.generated);
