@@ -39,6 +39,7 @@ pub fn binary(name: &str) -> PathBuf {
 pub struct Tweaks {
     pub perception: Vec<String>,
     pub restart: Vec<String>,
+    pub planner: Vec<String>,
 }
 
 pub struct TestCell {
@@ -81,6 +82,9 @@ stop_grace_ms = 3000
 term_grace_ms = 1000
 {restart}
 
+[planner]
+{planner}
+
 [log]
 level = "info"
 "#,
@@ -89,6 +93,7 @@ level = "info"
             config = config_dir.display(),
             perception = tweaks.perception.join("\n"),
             restart = tweaks.restart.join("\n"),
+            planner = tweaks.planner.join("\n"),
         );
         let config_path = dir.join("cell.toml");
         std::fs::write(&config_path, text).expect("cell.toml written");

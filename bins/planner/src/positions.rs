@@ -76,6 +76,20 @@ impl Placement {
     }
 }
 
+/// Which linear stability constraints the problem poses.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Rigour {
+    /// The paper's: each primitive's centre over every primitive below it in its column,
+    /// and a bridge's centre between the outer edges of its two contacts.
+    Paper,
+    /// Beyond the paper, for candidates the exact check found falling: the paper's, plus
+    /// where loads really go around a bridge. What rests on a bridge stays between its
+    /// contacts too; and a bridge support standing on a column passes the bridge's load,
+    /// at its inner edge, inside every primitive of that column. Sufficient where the
+    /// paper's rules are not, and stricter than needed.
+    LoadPaths,
+}
+
 /// Where the objective pulls one primitive, and how hard.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Goal {
@@ -90,6 +104,16 @@ pub struct Goal {
 /// through what rests on it), so that a hidden support sits under what it supports; failing
 /// that towards the detections it rests on; failing that, out of the way ([`Problem::aside`]).
 pub fn place(problem: &Problem, settings: &Settings, state: &State) -> Result<Placement, PlacementError> {
+    place_as(problem, settings, state, Rigour::Paper)
+}
+
+/// [`place`] under the stability constraints of `rigour`.
+pub fn place_as(
+    problem: &Problem,
+    settings: &Settings,
+    state: &State,
+    rigour: Rigour,
+) -> Result<Placement, PlacementError> {
     let n = problem.n();
     let mut matched: Vec<Option<Vector2<f64>>> = vec![None; n];
     let mut support_of = vec![Support::Table; n];
@@ -125,7 +149,7 @@ pub fn place(problem: &Problem, settings: &Settings, state: &State) -> Result<Pl
             Goal { weight: INFERRED_WEIGHT, xy }
         })
         .collect();
-    place_towards(problem, settings, state, &goals)
+    place_towards(problem, settings, state, &goals, rigour)
 }
 
 /// The positions of the complete build `state` nearest `goals` (one per primitive, every
@@ -135,10 +159,11 @@ pub fn place_towards(
     settings: &Settings,
     state: &State,
     goals: &[Goal],
+    rigour: Rigour,
 ) -> Result<Placement, PlacementError> {
     let rules = Rules::new(problem, settings);
     let n = problem.n();
-    let mut diffs = stability_constraints(problem, state, &rules);
+    let mut diffs = stability_constraints(problem, state, &rules, rigour);
     let weight: Vec<f64> = goals.iter().map(|g| g.weight).collect();
     let goal: Vec<Vector2<f64>> = goals.iter().map(|g| g.xy).collect();
     let z: Vec<f64> = (0..n as u8).map(|p| state.z(p)).collect();
@@ -184,21 +209,21 @@ pub fn place_towards(
         }
         dirty = [false, false];
         for sep in separations {
-            let (k, d) = sep.primary;
-            let (k2, d2) = sep.alternative;
-            if diffs[k].contains(&d) || diffs[k2].contains(&d2) {
+            if sep.options.iter().any(|(k, d)| diffs[*k].contains(d)) {
                 continue;
             }
-            diffs[k].push(d);
-            if !consistent(&diffs[k], n) {
-                diffs[k].pop();
-                diffs[k2].push(d2);
-                if !consistent(&diffs[k2], n) {
-                    return Err(PlacementError::Infeasible);
+            let mut separated = false;
+            for (k, d) in sep.options {
+                diffs[k].push(d);
+                if consistent(&diffs[k], n) {
+                    dirty[k] = true;
+                    separated = true;
+                    break;
                 }
-                dirty[k2] = true;
-            } else {
-                dirty[k] = true;
+                diffs[k].pop();
+            }
+            if !separated {
+                return Err(PlacementError::Infeasible);
             }
         }
         if !dirty[0] && !dirty[1] {
@@ -208,14 +233,22 @@ pub fn place_towards(
     Err(PlacementError::Penetrating)
 }
 
-/// The paper's linear stability constraints of every operator, per axis.
-fn stability_constraints(problem: &Problem, state: &State, rules: &Rules) -> [Vec<Diff>; 2] {
+/// The linear stability constraints of every operator, per axis.
+fn stability_constraints(problem: &Problem, state: &State, rules: &Rules, rigour: Rigour) -> [Vec<Diff>; 2] {
     let mut d: [Vec<Diff>; 2] = [Vec::new(), Vec::new()];
     let half = |p: u8| problem.types[problem.prims[p as usize].ty].half(state.rotated(p));
     let within = |d: &mut [Vec<Diff>; 2], k: usize, a: u8, b: u8, reach: f64| {
         d[k].push(Diff { i: a, j: b, bound: reach });
         d[k].push(Diff { i: b, j: a, bound: reach });
     };
+    // A primitive carries at most one other (supports must be Clear): what rests on each.
+    let mut carried = vec![None; problem.n()];
+    for step in &state.steps {
+        if let Support::On(b) = step.support {
+            carried[b as usize] = Some(step.prim);
+        }
+    }
+    let m = rules.margin;
     for step in &state.steps {
         let a = step.prim;
         match step.support {
@@ -225,7 +258,7 @@ fn stability_constraints(problem: &Problem, state: &State, rules: &Rules) -> [Ve
                 for c in state.column(b) {
                     let hc = half(c);
                     for k in 0..2 {
-                        within(&mut d, k, a, c, hc[k] - rules.margin);
+                        within(&mut d, k, a, c, hc[k] - m);
                     }
                 }
             }
@@ -233,16 +266,49 @@ fn stability_constraints(problem: &Problem, state: &State, rules: &Rules) -> [Ve
                 let (k, o) = (axis.index(), axis.other().index());
                 let (ha, hl, hh) = (half(a), half(low), half(high));
                 let ov = rules.min_contact;
-                // Centre of mass between the outer edges of the two contacts.
-                d[k].push(Diff { i: low, j: a, bound: hl[k] - rules.margin });
-                d[k].push(Diff { i: a, j: high, bound: hh[k] - rules.margin });
                 // It reaches onto each support by at least the minimum contact.
                 d[k].push(Diff { i: a, j: low, bound: hl[k] + ha[k] - ov });
                 d[k].push(Diff { i: high, j: a, bound: hh[k] + ha[k] - ov });
                 // The supports stand apart, low below high.
                 d[k].push(Diff { i: low, j: high, bound: -(hl[k] + hh[k]) });
-                within(&mut d, o, a, low, hl[o] - rules.margin);
-                within(&mut d, o, a, high, hh[o] - rules.margin);
+                // Its centre of mass (with LoadPaths, the centre of each primitive resting on
+                // it) lies between the outer edges of the two contacts.
+                let loads: Vec<u8> = match rigour {
+                    Rigour::Paper => vec![a],
+                    Rigour::LoadPaths => std::iter::successors(Some(a), |&q| carried[q as usize]).collect(),
+                };
+                for &q in &loads {
+                    d[k].push(Diff { i: low, j: q, bound: hl[k] - m });
+                    d[k].push(Diff { i: q, j: high, bound: hh[k] - m });
+                    within(&mut d, o, q, low, hl[o] - m);
+                    within(&mut d, o, q, high, hh[o] - m);
+                }
+                if rigour == Rigour::Paper {
+                    continue;
+                }
+                // A support standing on a column carries its share at its inner edge (kept
+                // the margin inside it): the loads lie beyond that point, and the point lies
+                // inside every primitive below.
+                for (s, inward) in [(low, 1.0), (high, -1.0)] {
+                    if state.column(s).nth(1).is_none() {
+                        continue;
+                    }
+                    let reach = half(s)[k] - m;
+                    for c in state.column(s).skip(1) {
+                        let hc = half(c);
+                        // The point u_s + inward·reach within [u_c − hc + m, u_c + hc − m].
+                        d[k].push(Diff { i: s, j: c, bound: hc[k] - m - inward * reach });
+                        d[k].push(Diff { i: c, j: s, bound: hc[k] - m + inward * reach });
+                        for &q in &loads {
+                            within(&mut d, o, q, c, hc[o] - m);
+                        }
+                    }
+                    for &q in &loads {
+                        // inward·(u_q − u_s) ≥ reach.
+                        let (i, j) = if inward > 0.0 { (s, q) } else { (q, s) };
+                        d[k].push(Diff { i, j, bound: -reach });
+                    }
+                }
             }
         }
     }
@@ -348,9 +414,10 @@ pub fn sequence(problem: &Problem, settings: &Settings, state: &State, placement
     Some(order)
 }
 
-/// The constraint that separates box `a_box` (moving with primitive `a`, whose own box is
-/// `a_prim`) from `b_box` (moving with `b`) along the horizontal axis where they overlap
-/// least, keeping their current order.
+/// The constraints that would separate box `a_box` (moving with primitive `a`, whose own
+/// box is `a_prim`) from `b_box` (moving with `b`), in the order they are tried: along the
+/// horizontal axis where they overlap least (the paper's rule), then along the other one,
+/// both keeping the boxes' current order.
 fn separate(a: u8, a_prim: &WorldBox, a_box: &WorldBox, b: u8, b_prim: &WorldBox, b_box: &WorldBox) -> Separation {
     let along = |k: usize| {
         let (oa, ob) = (a_box.center[k] - a_prim.center[k], b_box.center[k] - b_prim.center[k]);
@@ -362,15 +429,14 @@ fn separate(a: u8, a_prim: &WorldBox, a_box: &WorldBox, b: u8, b_prim: &WorldBox
         }
     };
     let first = if a_box.overlap(b_box, 0) <= a_box.overlap(b_box, 1) { 0 } else { 1 };
-    Separation { primary: along(first), alternative: along(1 - first) }
+    Separation { options: [along(first), along(1 - first)] }
 }
 
-/// A linearised separating constraint: along the axis of least overlap (the paper's rule),
-/// or, if that contradicts the other constraints, along the other horizontal axis.
+/// Linearised separating constraints for one pair, per axis, in the order they are tried:
+/// the first that the other constraints allow is added.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Separation {
-    pub primary: (usize, Diff),
-    pub alternative: (usize, Diff),
+    pub options: [(usize, Diff); 2],
 }
 
 /// Whether difference constraints `u_i − u_j ≤ b` can all hold: exactly when their graph

@@ -253,26 +253,37 @@ fn unknown(at: String, type_name: Name) -> ProblemError {
     ProblemError::UnknownType { at, type_name }
 }
 
-/// Whether some subset of `values` sums to within `tolerance` of `goal`.
-fn subset_sum_near(values: &[f64], goal: f64, tolerance: f64) -> bool {
-    const RESOLUTION: f64 = 1e-4;
+/// Resolution of [`subset_sums`] (m).
+const SUM_RESOLUTION: f64 = 1e-4;
+
+/// Every sum of a subset of `values` (the empty one included) up to `max`, ascending, to
+/// [`SUM_RESOLUTION`]; `None` when there are too many to track.
+pub fn subset_sums(values: &[f64], max: f64) -> Option<Vec<f64>> {
     const MAX_SUMS: usize = 1 << 14;
     let mut sums: Vec<i64> = vec![0];
-    let key = |v: f64| (v / RESOLUTION).round() as i64;
-    let goal_hi = key(goal + tolerance);
+    let key = |v: f64| (v / SUM_RESOLUTION).round() as i64;
+    let hi = key(max);
     for &v in values {
         let add = key(v);
-        let mut next: Vec<i64> = sums.iter().map(|s| s + add).filter(|&s| s <= goal_hi).collect();
+        let mut next: Vec<i64> = sums.iter().map(|s| s + add).filter(|&s| s <= hi).collect();
         next.extend_from_slice(&sums);
         next.sort_unstable();
         next.dedup();
         if next.len() > MAX_SUMS {
-            // Too many to track: assume reachable rather than wrongly ruling a target out.
-            return true;
+            return None;
         }
         sums = next;
     }
-    sums.iter().any(|&s| ((s as f64) * RESOLUTION - goal).abs() <= tolerance + RESOLUTION)
+    Some(sums.into_iter().map(|s| s as f64 * SUM_RESOLUTION).collect())
+}
+
+/// Whether some subset of `values` sums to within `tolerance` of `goal`.
+fn subset_sum_near(values: &[f64], goal: f64, tolerance: f64) -> bool {
+    match subset_sums(values, goal + tolerance) {
+        Some(sums) => sums.iter().any(|s| (s - goal).abs() <= tolerance + SUM_RESOLUTION),
+        // Too many to track: assume reachable rather than wrongly ruling a target out.
+        None => true,
+    }
 }
 
 #[cfg(test)]

@@ -7,7 +7,14 @@
 //! stops at the first valid plan that matches every target that can be matched, when the
 //! rollout budget is spent, when the tree is exhausted, or (with `patience_rollouts`) when the
 //! best plan has not improved for that many rollouts. Candidates that would become the best
-//! plan pass the exact static check first; one that falls is rejected and scores 0.
+//! plan pass the exact static check first; one that falls is placed once more under the
+//! stricter [`Rigour::LoadPaths`] constraints, and scores 0 if it still falls.
+//!
+//! Guided rollouts take an operator that matches a detection whenever one is admissible (the
+//! paper's guidance). Beyond the paper, when every detection left is blocked for want of a
+//! support, the inferred primitive placed next is one whose top some blocked detection could
+//! rest on, directly or on a stack of the inferred primitives left ([`State::wanted_tops`]):
+//! the hidden supports of a structure get built, where a random operator rarely builds them.
 //!
 //! Everything random comes from one generator seeded with `seed`, and nothing depends on the
 //! clock unless a time limit is set, so the same inputs give the same plan.
@@ -17,7 +24,7 @@ use std::time::Instant;
 use rand::rngs::SmallRng;
 use rand::{Rng, SeedableRng};
 
-use crate::positions::{Placement, PlacementError, place};
+use crate::positions::{Placement, PlacementError, Rigour, place_as};
 use crate::problem::Problem;
 use crate::reward::Matches;
 use crate::settings::{Search, Settings};
@@ -58,6 +65,8 @@ pub struct Stats {
     pub penetrating: u64,
     pub stability_checks: u64,
     pub fell: u64,
+    /// Candidates that fell, then stood once placed under the load-path constraints.
+    pub repaired: u64,
     pub solves: u64,
     pub tree_nodes: usize,
 }
@@ -94,6 +103,8 @@ pub fn search(problem: &Problem, settings: &Settings, cancel: &mut dyn FnMut() -
 struct Scratch {
     items: Vec<Item>,
     actions: Vec<Action>,
+    wanted: Vec<f64>,
+    useful: Vec<Action>,
 }
 
 struct Node {
@@ -248,7 +259,8 @@ impl Run<'_> {
     }
 
     /// Applies random admissible operators until every primitive is placed. Guided, an
-    /// operator that matches a detection is taken whenever there is one.
+    /// operator that matches a detection is taken whenever there is one, and otherwise one
+    /// that builds towards a support a detection is waiting for, if any does.
     fn complete_randomly(&mut self, state: &mut State) {
         let problem = self.problem;
         while !state.is_complete(problem) {
@@ -264,6 +276,24 @@ impl Run<'_> {
                         chosen = Some(self.scratch.actions[self.rng.random_range(0..self.scratch.actions.len())]);
                         break;
                     }
+                }
+            }
+            if chosen.is_none() && self.settings.planner.guided {
+                // Every detection left is blocked: build what one of them could rest on.
+                state.wanted_tops(problem, &mut self.scratch.wanted);
+                let (actions, wanted, useful) =
+                    (&mut self.scratch.actions, &self.scratch.wanted, &mut self.scratch.useful);
+                useful.clear();
+                for item in items.iter().filter(|i| i.target.is_none()) {
+                    actions.clear();
+                    state.supports_for(problem, &self.rules, *item, None, actions);
+                    useful.extend(actions.iter().copied().filter(|a| {
+                        let top = state.top_after(problem, a);
+                        wanted.iter().any(|w| (w - top).abs() <= self.rules.epsilon)
+                    }));
+                }
+                if !useful.is_empty() {
+                    chosen = Some(useful[self.rng.random_range(0..useful.len())]);
                 }
             }
             if chosen.is_none() {
@@ -290,14 +320,15 @@ impl Run<'_> {
     }
 
     /// Places, scores and (if it would be the best so far) checks one complete candidate;
-    /// returns the reward to backpropagate.
+    /// returns the reward to backpropagate. A candidate that would be the best but falls
+    /// gets one repair: the same operators placed under [`Rigour::LoadPaths`].
     fn evaluate(&mut self, state: State) -> f64 {
         self.stats.rollouts += 1;
         if !state.is_complete(self.problem) {
             return 0.0;
         }
-        let placement = match place(self.problem, self.settings, &state) {
-            Ok(p) => p,
+        let (built, placement, matches) = match self.positioned(&state, Rigour::Paper) {
+            Ok(c) => c,
             Err(PlacementError::Penetrating) => {
                 self.stats.penetrating += 1;
                 return 0.0;
@@ -307,40 +338,57 @@ impl Run<'_> {
                 return 0.0;
             }
         };
+        let mut reward = matches.reward(self.settings.planner.reward);
+        if self.improves(&matches) {
+            match self.stability(&built, &placement) {
+                Stability::Stands => self.keep(Candidate { state: built, placement, matches }),
+                Stability::Falls { .. } => {
+                    self.stats.fell += 1;
+                    reward = 0.0;
+                    if let Ok((built, placement, matches)) = self.positioned(&state, Rigour::LoadPaths)
+                        && self.improves(&matches)
+                        && self.stability(&built, &placement) == Stability::Stands
+                    {
+                        self.stats.repaired += 1;
+                        reward = matches.reward(self.settings.planner.reward);
+                        self.keep(Candidate { state: built, placement, matches });
+                    }
+                }
+            }
+        }
+        self.stats.reward_sum += reward;
+        reward
+    }
+
+    /// Positions for a complete build, in the build order they need, and what they match.
+    fn positioned(&mut self, state: &State, rigour: Rigour) -> Result<(State, Placement, Matches), PlacementError> {
+        let placement = place_as(self.problem, self.settings, state, rigour)?;
         self.stats.solves += placement.solves as u64;
         let (state, placement) = if placement.in_operator_order() {
-            (state, placement)
+            (state.clone(), placement)
         } else {
             let reordered = state.reordered(self.problem, &placement.order);
             let order = (0..reordered.steps.len()).collect();
             (reordered, Placement { order, ..placement })
         };
         let matches = Matches::of(self.problem, &state, &placement);
-        let mut reward = matches.reward(self.settings.planner.reward);
-        let improves = self.best.as_ref().is_none_or(|b| matches.count() > b.matches.count());
-        if improves {
-            self.stats.stability_checks += 1;
-            let s = self.settings;
-            match stability::check(
-                self.problem,
-                &state,
-                &placement,
-                s.planner.friction,
-                s.planner.stability_margin_m,
-                s.planner.check_prefixes,
-            ) {
-                Stability::Stands => {
-                    self.best = Some(Candidate { state, placement, matches });
-                    self.best_at = self.stats.rollouts;
-                }
-                Stability::Falls { .. } => {
-                    self.stats.fell += 1;
-                    reward = 0.0;
-                }
-            }
-        }
-        self.stats.reward_sum += reward;
-        reward
+        Ok((state, placement, matches))
+    }
+
+    fn improves(&self, matches: &Matches) -> bool {
+        self.best.as_ref().is_none_or(|b| matches.count() > b.matches.count())
+    }
+
+    /// The exact static check of a candidate (and, by the settings, of its prefixes).
+    fn stability(&mut self, state: &State, placement: &Placement) -> Stability {
+        self.stats.stability_checks += 1;
+        let p = &self.settings.planner;
+        stability::check(self.problem, state, placement, p.friction, p.stability_margin_m, p.check_prefixes)
+    }
+
+    fn keep(&mut self, candidate: Candidate) {
+        self.best = Some(candidate);
+        self.best_at = self.stats.rollouts;
     }
 }
 

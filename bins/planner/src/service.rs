@@ -50,6 +50,12 @@ impl Planner {
         if self.last_scene == Some(id) {
             return Planned::AlreadyPlanned;
         }
+        tracing::info!(
+            "planning scene `{}` ({id}): {} primitives, {} detections",
+            scene.name,
+            scene.layout.len(),
+            scene.target.len()
+        );
         let mut cancelled = false;
         let mut poll = || {
             cancelled = cancelled || cancel();

@@ -17,7 +17,7 @@
 use copycell_geometry::{Axis, WorldBox};
 use nalgebra::{Vector2, Vector3};
 
-use crate::problem::{MAX_PRIMITIVES, Problem};
+use crate::problem::{MAX_PRIMITIVES, Problem, subset_sums};
 use crate::settings::Settings;
 
 const NONE: u8 = u8::MAX;
@@ -150,6 +150,11 @@ impl State {
         problem.types[problem.prims[prim as usize].ty].half(self.rotated[prim as usize])
     }
 
+    /// The target a placed primitive matches, if any.
+    pub fn target_of(&self, prim: u8) -> Option<u8> {
+        Some(self.target[prim as usize]).filter(|&t| t != NONE)
+    }
+
     fn anchor(&self, problem: &Problem, prim: u8) -> Option<Vector2<f64>> {
         let t = self.target[prim as usize];
         (t != NONE).then(|| problem.targets[t as usize].position.xy())
@@ -210,6 +215,38 @@ impl State {
                 out.push(Item { prim, target: None, rotated: true });
             }
         }
+    }
+
+    /// The tops an inferred primitive could usefully give a support: the bottom of a
+    /// detection not placed yet, less the height of some stack of the inferred primitives
+    /// still to place. Empty when there are too many stacks to list.
+    pub fn wanted_tops(&self, problem: &Problem, out: &mut Vec<f64>) {
+        out.clear();
+        // The inferred primitives left: per type, the unplaced ones beyond its open detections.
+        let mut spare = Vec::new();
+        for (ty, prims) in problem.prims_of_type.iter().enumerate() {
+            let unplaced = prims.iter().filter(|&&p| !self.is_placed(p)).count();
+            let open = (0..problem.targets.len())
+                .filter(|&t| problem.targets[t].ty == ty && self.claimed & (1 << t) == 0)
+                .count();
+            spare.extend(std::iter::repeat_n(problem.types[ty].size.z, unplaced.saturating_sub(open)));
+        }
+        let bottoms = problem
+            .targets
+            .iter()
+            .enumerate()
+            .filter(|&(t, _)| self.claimed & (1 << t) == 0)
+            .map(|(_, target)| target.position.z - problem.types[target.ty].size.z / 2.0);
+        let highest = bottoms.clone().fold(problem.table_z, f64::max);
+        let Some(stacks) = subset_sums(&spare, highest - problem.table_z) else { return };
+        for bottom in bottoms {
+            out.extend(stacks.iter().map(|s| bottom - s).filter(|&top| top > problem.table_z));
+        }
+    }
+
+    /// The top `action` would give its primitive.
+    pub fn top_after(&self, problem: &Problem, action: &Action) -> f64 {
+        self.height_of(problem, action) + problem.types[problem.prims[action.prim as usize].ty].size.z / 2.0
     }
 
     /// The admissible operators that move `item`, of one kind of support or of all, in a

@@ -14,7 +14,7 @@ use nalgebra::{IsometryMatrix3, Matrix3, Point3, Rotation3, Translation3, UnitQu
 use rand::rngs::SmallRng;
 use rand::{Rng, SeedableRng};
 
-use crate::positions::{Goal, place_towards};
+use crate::positions::{Goal, Rigour, place_towards};
 use crate::problem::Problem;
 use crate::settings::Settings;
 use crate::stability::{self, Stability};
@@ -370,7 +370,7 @@ pub fn random_truth(library: &Library, n: usize, rng: &mut SmallRng, settings: &
                     let jitter = Vector2::new(rng.random_range(-0.004..0.004), rng.random_range(-0.004..0.004));
                     trial[action.prim as usize].xy = mid + jitter;
                 }
-                let Ok(placement) = place_towards(&problem, settings, &next, &trial) else { continue };
+                let Ok(placement) = place_towards(&problem, settings, &next, &trial, Rigour::Paper) else { continue };
                 let k = next.steps.len();
                 if stability::stands(
                     &problem,
@@ -394,7 +394,7 @@ pub fn random_truth(library: &Library, n: usize, rng: &mut SmallRng, settings: &
         if !state.is_complete(&problem) {
             continue;
         }
-        let Ok(placement) = place_towards(&problem, settings, &state, &goals) else { continue };
+        let Ok(placement) = place_towards(&problem, settings, &state, &goals, Rigour::Paper) else { continue };
         let stands = stability::check(
             &problem,
             &state,

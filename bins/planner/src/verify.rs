@@ -76,7 +76,7 @@ pub fn verify(scene: &Scene, plan: &Plan, settings: &Settings) -> Result<(), Fla
     }
     let placement = Placement { centers, order: (0..plan.steps.len()).collect(), solves: 0 };
     if let Some(sep) = separations(&problem, settings, &state, &placement).first() {
-        let d = sep.primary.1;
+        let d = sep.options[0].1;
         return Err(Flaw::Collision { a: problem.prims[d.i as usize].id, b: problem.prims[d.j as usize].id });
     }
     match stability::check(

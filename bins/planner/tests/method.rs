@@ -16,6 +16,13 @@ fn structures() -> Vec<BenchScene> {
 }
 
 #[test]
+fn a_b_and_c_show_as_many_primitives_as_the_papers_structures() {
+    let seen: Vec<(usize, usize)> =
+        structures().iter().map(|s| (s.synth.true_detections().len(), s.synth.truth.prims.len())).collect();
+    assert_eq!(seen, [(5, 5), (6, 8), (8, 11)]);
+}
+
+#[test]
 fn a_b_and_c_are_solved_and_every_plan_passes_the_independent_checks() {
     for s in structures() {
         for seed in 0..4 {
@@ -178,14 +185,115 @@ fn rapier_builds_a_b_and_c_step_by_step_without_a_fall() {
         let (plan, _) = solve(&s.synth.scene, &Settings::default(), &mut || false).unwrap();
         let moved = copycell_planner::physics::max_displacement(&s.synth.scene, &plan, 0.5);
         assert!(moved.horizontal < copycell_planner::physics::FALL_THRESHOLD_M, "{}: {moved:?}", s.name);
-        // A plan placed off its support does fall there.
-        let mut off = plan.clone();
-        let last = (0..off.steps.len())
-            .max_by(|&a, &b| off.steps[a].place.position().z.total_cmp(&off.steps[b].place.position().z))
+        // Its highest single-support primitive, moved to overhang its support's +x edge by
+        // 1 mm, falls there; 1 mm short of the edge, it stands.
+        let top = (0..plan.steps.len())
+            .filter(|&i| plan.steps[i].supports.len() == 1)
+            .max_by(|&a, &b| plan.steps[a].place.position().z.total_cmp(&plan.steps[b].place.position().z))
             .unwrap();
-        let p = off.steps[last].place.position() + nalgebra::Vector3::new(0.0, 0.12, 0.0);
-        off.steps[last].place = copycell_model::Pose::new(p, off.steps[last].place.rotation());
-        let fell = copycell_planner::physics::max_displacement(&s.synth.scene, &off, 0.5);
-        assert!(fell.horizontal > 0.02 || fell.vertical > 0.02, "{}: {fell:?}", s.name);
+        let support = plan.steps.iter().find(|t| t.object == plan.steps[top].supports[0]).unwrap();
+        let size = s.synth.scene.library.get(support.type_name.as_str()).unwrap().size;
+        let edge = support.place.position().x + if support.rotated { size.y } else { size.x } / 2.0;
+        for (overhang, falls) in [(-0.001, false), (0.001, true)] {
+            let mut moved_top = plan.clone();
+            moved_top.steps.truncate(top + 1);
+            let mut p = moved_top.steps[top].place.position();
+            p.x = edge + overhang;
+            moved_top.steps[top].place = copycell_model::Pose::new(p, moved_top.steps[top].place.rotation());
+            let m = copycell_planner::physics::max_displacement(&s.synth.scene, &moved_top, 0.5);
+            assert_eq!(
+                m.horizontal > copycell_planner::physics::FALL_THRESHOLD_M,
+                falls,
+                "{} {overhang}: {m:?}",
+                s.name
+            );
+        }
+    }
+}
+
+#[test]
+fn the_load_path_constraints_repair_most_builds_the_papers_constraints_let_fall() {
+    use copycell_planner::positions::{Placement, Rigour, place_as};
+    use copycell_planner::problem::Problem;
+    use copycell_planner::search::random_build;
+    use copycell_planner::stability::{self, Stability};
+    let settings = Settings::default();
+    let (mut paper_falls, mut repaired, mut strict_falls) = (0, 0, 0);
+    for scene in [structures().swap_remove(2), suite::generated(29), suite::generated(17)] {
+        let problem = Problem::new(&scene.synth.scene, &settings).unwrap();
+        for seed in 0..60 {
+            let state = random_build(&problem, &settings, seed);
+            let stands = |rigour| {
+                let p = place_as(&problem, &settings, &state, rigour).ok()?;
+                let built = state.reordered(&problem, &p.order);
+                let p = Placement { order: (0..built.steps.len()).collect(), ..p };
+                let margin = settings.planner.stability_margin_m;
+                Some(
+                    stability::check(&problem, &built, &p, settings.planner.friction, margin, true)
+                        == Stability::Stands,
+                )
+            };
+            let strict = stands(Rigour::LoadPaths);
+            strict_falls += usize::from(strict == Some(false));
+            if stands(Rigour::Paper) == Some(false) {
+                paper_falls += 1;
+                repaired += usize::from(strict == Some(true));
+            }
+        }
+    }
+    assert!(paper_falls >= 30, "the builds exercise too few falls: {paper_falls}");
+    assert!(2 * repaired > paper_falls, "{repaired} of {paper_falls} repaired");
+    assert!(20 * strict_falls < paper_falls, "{strict_falls} fall under load paths, {paper_falls} under the paper's");
+}
+
+#[test]
+fn a_blocked_detection_asks_for_the_supports_the_hidden_primitives_can_stack_to() {
+    use copycell_planner::problem::Problem;
+    use copycell_planner::strips::State;
+    // C's deck rests 9 cm up, on lintels on pillars; the rear pillars and lintel are hidden.
+    let c = structures().swap_remove(2);
+    let problem = Problem::new(&c.synth.scene, &Settings::default()).unwrap();
+    let mut wanted = Vec::new();
+    State::new().wanted_tops(&problem, &mut wanted);
+    let has = |top: f64| wanted.iter().any(|w| (w - top).abs() < 4e-3);
+    assert!(has(0.06) && has(0.09), "a pillar on the table, or a lintel on pillars: {wanted:?}");
+    assert!(wanted.iter().all(|&w| w > problem.table_z), "{wanted:?}");
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 64, ..ProptestConfig::default() })]
+
+    /// On random scenes (random structures, cameras, misses, false positives, outliers, and
+    /// detections moved anywhere) the planner never panics, and whatever plan it writes
+    /// passes the independent checks.
+    #[test]
+    fn any_valid_scene_gets_a_plan_that_passes_the_checks(
+        seed in 0u64..1_000_000,
+        n in 2usize..12,
+        false_positives in 0usize..3,
+        outliers in 0usize..2,
+        moved in proptest::collection::vec((0usize..32, -0.1f64..0.1, -0.1f64..0.1, -0.05f64..0.05), 0..3),
+    ) {
+        use copycell_planner::synth::{self, SynthSettings};
+        let library = suite::library();
+        let settings = Settings::default().seeded(seed).with(|p| p.max_rollouts = 300);
+        let mut rng = synth::rng(seed);
+        let Some(truth) = synth::random_truth(&library, n, &mut rng, &settings) else { return Ok(()) };
+        let synth_settings = SynthSettings { false_positives, outliers, ..SynthSettings::default() };
+        let mut scene = synth::observe_at_random("prop", &library, &truth, &synth_settings, &mut rng).scene;
+        let count = scene.target.len();
+        for (i, dx, dy, dz) in moved {
+            if count > 0 {
+                let d = &mut scene.target[i % count];
+                let p = d.pose.position() + nalgebra::Vector3::new(dx, dy, dz);
+                d.pose = copycell_model::Pose::new(p, d.pose.rotation());
+            }
+        }
+        let (plan, _) = solve(&scene, &settings, &mut || false).unwrap();
+        prop_assert_eq!(plan.steps.len(), n, "every primitive is placed");
+        prop_assert!(matches!(plan.status, PlanStatus::Solved | PlanStatus::Partial), "{:?}", plan.status);
+        if let Err(flaw) = verify(&scene, &plan, &settings) {
+            prop_assert!(false, "{}", flaw);
+        }
     }
 }

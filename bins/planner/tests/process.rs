@@ -6,12 +6,13 @@
 use std::process::Stdio;
 use std::time::{Duration, Instant};
 
-use cell_harness::{TestCell, is_alive, wait_for};
+use cell_harness::{TestCell, Tweaks, is_alive, wait_for};
 use copycell_messages::{Message, SceneMsg};
-use copycell_model::{ContentId, PlanStatus, Scene};
+use copycell_model::{ContentId, Detection, Name, PlanStatus, Pose, Scene};
 use copycell_planner::suite;
 use copycell_transport::channels::{PLAN, SCENE};
 use copycell_transport::testing::publish_as_version;
+use nalgebra::{UnitQuaternion, Vector3};
 
 const TIMEOUT: Duration = Duration::from_secs(20);
 
@@ -74,4 +75,45 @@ fn plans_each_scene_once_survives_bad_messages_and_republishes_after_a_crash() {
         plans.receive().unwrap().map(|m| ContentId(m.plan_id))
     });
     assert_eq!(again, plan_c.id(), "the same scene gives the same plan id after a restart");
+}
+
+#[test]
+fn a_newer_scene_cancels_the_search_in_progress() {
+    // A budget of 10⁸ rollouts without patience: the first search would run for hours.
+    let tweaks = Tweaks {
+        planner: vec!["max_rollouts = 100000000".into(), "patience_rollouts = 0".into()],
+        ..Tweaks::default()
+    };
+    let mut cell = TestCell::with(tweaks);
+    let node = cell.node("test");
+    let mut scenes = node.publisher(&SCENE).unwrap();
+    let plans = node.subscriber(&PLAN).unwrap();
+    let log = cell.dir.join("planner.log");
+    let mut cmd = cell.command("planner");
+    cmd.arg("run").arg("--config").arg(&cell.config_path).stderr(std::fs::File::create(&log).unwrap());
+    let pid = cell.spawn(cmd);
+    let paper = suite::paper_structures();
+    // C and a false positive: a brick-120 on the table, far off. The only brick-120 left is
+    // the hidden rear lintel, so no plan matches every detection, and the search goes on.
+    let mut endless = paper[2].synth.scene.clone();
+    let far = endless.target[0].pose.position() + Vector3::new(0.0, 0.3, 0.0);
+    endless.target.push(Detection {
+        type_name: Name::new("brick-120").unwrap(),
+        score: 0.9,
+        pose: Pose::new(Vector3::new(far.x, far.y, 0.015), UnitQuaternion::identity()),
+    });
+    publish(&mut scenes, &endless);
+    let read_log = || std::fs::read_to_string(&log).unwrap_or_default();
+    wait_for(TIMEOUT, "the endless search to start", || {
+        scenes.maintain().unwrap();
+        read_log().contains("planning scene").then_some(())
+    });
+    assert!(plans.receive().unwrap().is_none(), "the endless search has not finished");
+    let a = &paper[0].synth.scene;
+    publish(&mut scenes, a);
+    let plan = wait_for(TIMEOUT, "the plan of A", || plans.receive().unwrap().map(|m| m.to_domain().unwrap()));
+    assert_eq!(plan.scene_id, Some(a.id()), "the first plan out is the newer scene's");
+    assert_eq!(plan.status, PlanStatus::Solved);
+    assert!(read_log().contains("dropped the search"), "{}", read_log());
+    assert!(is_alive(pid));
 }
