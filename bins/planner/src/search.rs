@@ -12,9 +12,10 @@
 //!
 //! Guided rollouts take an operator that matches a detection whenever one is admissible (the
 //! paper's guidance). Beyond the paper, when every detection left is blocked for want of a
-//! support, the inferred primitive placed next is one whose top some blocked detection could
-//! rest on, directly or on a stack of the inferred primitives left ([`State::wanted_tops`]):
-//! the hidden supports of a structure get built, where a random operator rarely builds them.
+//! support, the inferred primitive placed next is one whose top a blocked detection could
+//! rest on, directly or on a stack of the inferred primitives left ([`State::wanted_tops`]),
+//! the lowest detection first: the hidden supports of a structure get built, bottom up,
+//! where a random operator rarely builds them.
 //!
 //! Everything random comes from one generator seeded with `seed`, and nothing depends on the
 //! clock unless a time limit is set, so the same inputs give the same plan.
@@ -279,19 +280,26 @@ impl Run<'_> {
                 }
             }
             if chosen.is_none() && self.settings.planner.guided {
-                // Every detection left is blocked: build what one of them could rest on.
-                state.wanted_tops(problem, &mut self.scratch.wanted);
-                let (actions, wanted, useful) =
-                    (&mut self.scratch.actions, &self.scratch.wanted, &mut self.scratch.useful);
-                useful.clear();
-                for item in items.iter().filter(|i| i.target.is_none()) {
-                    actions.clear();
-                    state.supports_for(problem, &self.rules, *item, None, actions);
-                    useful.extend(actions.iter().copied().filter(|a| {
-                        let top = state.top_after(problem, a);
-                        wanted.iter().any(|w| (w - top).abs() <= self.rules.epsilon)
-                    }));
+                // Every detection left is blocked: build what one of them could rest on, the
+                // lowest first (what is higher usually rests on it).
+                for lowest_only in [true, false] {
+                    state.wanted_tops(problem, lowest_only, &mut self.scratch.wanted);
+                    let (actions, wanted, useful) =
+                        (&mut self.scratch.actions, &self.scratch.wanted, &mut self.scratch.useful);
+                    useful.clear();
+                    for item in items.iter().filter(|i| i.target.is_none()) {
+                        actions.clear();
+                        state.supports_for(problem, &self.rules, *item, None, actions);
+                        useful.extend(actions.iter().copied().filter(|a| {
+                            let top = state.top_after(problem, a);
+                            wanted.iter().any(|w| (w - top).abs() <= self.rules.epsilon)
+                        }));
+                    }
+                    if !useful.is_empty() {
+                        break;
+                    }
                 }
+                let useful = &self.scratch.useful;
                 if !useful.is_empty() {
                     chosen = Some(useful[self.rng.random_range(0..useful.len())]);
                 }

@@ -218,9 +218,10 @@ impl State {
     }
 
     /// The tops an inferred primitive could usefully give a support: the bottom of a
-    /// detection not placed yet, less the height of some stack of the inferred primitives
-    /// still to place. Empty when there are too many stacks to list.
-    pub fn wanted_tops(&self, problem: &Problem, out: &mut Vec<f64>) {
+    /// detection not placed yet (with `lowest_only`, of the lowest ones), less the height of
+    /// some stack of the inferred primitives still to place. Empty when there are too many
+    /// stacks to list.
+    pub fn wanted_tops(&self, problem: &Problem, lowest_only: bool, out: &mut Vec<f64>) {
         out.clear();
         // The inferred primitives left: per type, the unplaced ones beyond its open detections.
         let mut spare = Vec::new();
@@ -238,8 +239,9 @@ impl State {
             .filter(|&(t, _)| self.claimed & (1 << t) == 0)
             .map(|(_, target)| target.position.z - problem.types[target.ty].size.z / 2.0);
         let highest = bottoms.clone().fold(problem.table_z, f64::max);
+        let lowest = bottoms.clone().fold(f64::INFINITY, f64::min);
         let Some(stacks) = subset_sums(&spare, highest - problem.table_z) else { return };
-        for bottom in bottoms {
+        for bottom in bottoms.filter(|b| !lowest_only || *b <= lowest + 1e-3) {
             out.extend(stacks.iter().map(|s| bottom - s).filter(|&top| top > problem.table_z));
         }
     }

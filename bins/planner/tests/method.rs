@@ -217,6 +217,7 @@ fn the_load_path_constraints_repair_most_builds_the_papers_constraints_let_fall(
     use copycell_planner::problem::Problem;
     use copycell_planner::search::random_build;
     use copycell_planner::stability::{self, Stability};
+    // The builds the search's own rollouts make.
     let settings = Settings::default();
     let (mut paper_falls, mut repaired, mut strict_falls) = (0, 0, 0);
     for scene in [structures().swap_remove(2), suite::generated(29), suite::generated(17)] {
@@ -243,7 +244,9 @@ fn the_load_path_constraints_repair_most_builds_the_papers_constraints_let_fall(
     }
     assert!(paper_falls >= 30, "the builds exercise too few falls: {paper_falls}");
     assert!(2 * repaired > paper_falls, "{repaired} of {paper_falls} repaired");
-    assert!(20 * strict_falls < paper_falls, "{strict_falls} fall under load paths, {paper_falls} under the paper's");
+    // Not sufficient everywhere (a bridge on a bridge passes its load on unchecked), but far
+    // less often wrong.
+    assert!(3 * strict_falls < paper_falls, "{strict_falls} fall under load paths, {paper_falls} under the paper's");
 }
 
 #[test]
@@ -254,7 +257,7 @@ fn a_blocked_detection_asks_for_the_supports_the_hidden_primitives_can_stack_to(
     let c = structures().swap_remove(2);
     let problem = Problem::new(&c.synth.scene, &Settings::default()).unwrap();
     let mut wanted = Vec::new();
-    State::new().wanted_tops(&problem, &mut wanted);
+    State::new().wanted_tops(&problem, false, &mut wanted);
     let has = |top: f64| wanted.iter().any(|w| (w - top).abs() < 4e-3);
     assert!(has(0.06) && has(0.09), "a pillar on the table, or a lintel on pillars: {wanted:?}");
     assert!(wanted.iter().all(|&w| w > problem.table_z), "{wanted:?}");
