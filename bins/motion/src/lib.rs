@@ -1,10 +1,19 @@
 //! The `motion` process of the cell (see `spec/cell.md`): turns a plan into arm motion.
 //!
-//! What is here so far is the checking side of the kinematics, [`kinematics_cli`]: the
-//! `motion ik` and `motion fk` commands as library functions, on the shared UR5/UR5e models
-//! of `copycell-kinematics`. The executive (grasps, paths, timing, the journal) arrives with
-//! the rest of issue 4, and with it the `motion` binary; until then there is no binary, so
+//! What is here so far:
+//! - [`kinematics_cli`]: the `motion ik` and `motion fk` commands as library functions, on the
+//!   shared UR5/UR5e models of `copycell-kinematics`;
+//! - [`limits`] and [`timing`]: joint paths timed within the configured velocity and
+//!   acceleration limits;
+//! - [`collision`]: the arm's primitive shapes against itself, the obstacles of the cell and a
+//!   held primitive, with parry3d.
+//!
+//! The rest (grasps, Cartesian moves, RRT-Connect, the executive and its journal) arrives with
+//! the rest of issue 4, and with it the `motion` binary. Until then there is no binary, so
 //! the supervisor reports the process as not built instead of starting something that
 //! pretends to work.
 
+pub mod collision;
 pub mod kinematics_cli;
+pub mod limits;
+pub mod timing;

@@ -34,7 +34,7 @@ pub use plan::{Operator, Plan, PlanStatus, Step, Supports};
 pub use pose::Pose;
 pub use process_table::{ExitInfo, ProcessStatus, ProcessTable};
 pub use robot::{
-    CommandId, CommandKind, CommandState, GripperState, JointPath, JointVector, Knot, RobotCommand, RobotMode,
-    RobotState, SafetyMode,
+    CommandId, CommandKind, CommandState, GripperState, JointPath, JointPathError, JointVector, Knot, MAX_KNOT_GAP_S,
+    RobotCommand, RobotMode, RobotState, SafetyMode,
 };
 pub use scene::{Detection, LayoutPrimitive, Scene};
