@@ -6,14 +6,19 @@
 //! - [`limits`] and [`timing`]: joint paths timed within the configured velocity and
 //!   acceleration limits;
 //! - [`collision`]: the arm's primitive shapes against itself, the obstacles of the cell and a
-//!   held primitive, with parry3d.
+//!   held primitive, with parry3d;
+//! - [`rrt`]: RRT-Connect in joint space with shortcutting, seeded, for the transfers;
+//! - [`cartesian`]: straight flange lines by IK at small steps, continuity checked, for the
+//!   vertical moves.
 //!
-//! The rest (grasps, Cartesian moves, RRT-Connect, the executive and its journal) arrives with
+//! The rest (grasps and the plan of every step, the executive and its journal) arrives with
 //! the rest of issue 4, and with it the `motion` binary. Until then there is no binary, so
 //! the supervisor reports the process as not built instead of starting something that
 //! pretends to work.
 
+pub mod cartesian;
 pub mod collision;
 pub mod kinematics_cli;
 pub mod limits;
+pub mod rrt;
 pub mod timing;
