@@ -85,6 +85,9 @@ term_grace_ms = 1000
 [planner]
 {planner}
 
+[motion]
+urdf = "{config}/ur5.urdf"
+
 [log]
 level = "info"
 "#,

@@ -9,13 +9,16 @@
 //!   held primitive, with parry3d;
 //! - [`rrt`]: RRT-Connect in joint space with shortcutting, seeded, for the transfers;
 //! - [`cartesian`]: straight flange lines by IK at small steps, continuity checked, for the
-//!   vertical moves.
+//!   vertical moves;
+//! - [`build`]: every motion of a plan (grasps, the eight phases of each step, the way home),
+//!   planned and checked before anything moves.
 //!
-//! The rest (grasps and the plan of every step, the executive and its journal) arrives with
+//! The executive (commands, robot state, the journal, faults) arrives with
 //! the rest of issue 4, and with it the `motion` binary. Until then there is no binary, so
 //! the supervisor reports the process as not built instead of starting something that
 //! pretends to work.
 
+pub mod build;
 pub mod cartesian;
 pub mod collision;
 pub mod kinematics_cli;

@@ -356,7 +356,13 @@ fn fingers(problem: &Problem, settings: &Settings, state: &State, boxes: &[World
         .map(|step| {
             let ty = &problem.types[problem.prims[step.prim as usize].ty];
             Grasp::of(&settings.gripper, &ty.size, step.rotated)
-                .map(|g| g.finger_boxes(&settings.gripper, &boxes[step.prim as usize]).to_vec())
+                .map(|g| {
+                    // The fingers only: with the palm too, C and the generated scenes are
+                    // solved less often (measured, see issue 4's note); motion checks the
+                    // palm against what is built and refuses a plan it would hit.
+                    let [a, b, _palm] = g.hand_boxes(&settings.gripper, &boxes[step.prim as usize]);
+                    vec![a, b]
+                })
                 .unwrap_or_default()
         })
         .collect()

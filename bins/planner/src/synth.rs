@@ -24,7 +24,6 @@ use crate::strips::{Item, Rules, State, SupportKind};
 pub const STRUCTURE_CENTER: Vector2<f64> = Vector2::new(0.5, 0.25);
 /// Generated structures stay below this height (m): three to five layers, as in the paper.
 const MAX_HEIGHT_M: f64 = 0.16;
-const LAYOUT_ORIGIN: Vector2<f64> = Vector2::new(0.25, -0.25);
 
 #[derive(Clone, Debug, PartialEq)]
 pub struct SynthSettings {
@@ -205,20 +204,44 @@ fn type_of<'l>(library: &'l Library, name: &Name) -> &'l PrimitiveType {
 }
 
 /// The primitives of `truth` laid out on the table, well apart, yaw 0.
-pub fn layout_for(truth: &Truth) -> Vec<LayoutPrimitive> {
+pub fn layout_for(library: &Library, truth: &Truth) -> Vec<LayoutPrimitive> {
     truth
         .prims
         .iter()
         .enumerate()
         .map(|(i, p)| {
-            let xy = LAYOUT_ORIGIN + Vector2::new(0.1 * (i % 5) as f64, -0.1 * (i / 5) as f64);
+            let (at, yaw) = layout_slot(i);
+            let size = type_of(library, &p.type_name).size;
             LayoutPrimitive {
                 id: Name::new(&format!("L{i}")).unwrap_or_else(|e| panic!("layout id: {e}")),
                 type_name: p.type_name,
-                pose: Pose::new(Vector3::new(xy.x, xy.y, 0.0), UnitQuaternion::identity()),
+                pose: Pose::new(
+                    Vector3::new(at.x, at.y, size.z / 2.0),
+                    UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw),
+                ),
             }
         })
         .collect()
+}
+
+/// Where the `i`-th primitive lies before the build: on rings around the robot's base on its
+/// −y side (radius 0.42, 0.55 and 0.68 m, within the arm's reach from above), 17 cm apart
+/// along the ring, long side along it, so that no two touch and every one can be picked.
+fn layout_slot(i: usize) -> (Vector2<f64>, f64) {
+    const RINGS: [(f64, usize); 3] = [(0.55, 7), (0.42, 5), (0.68, 8)];
+    let (mut k, mut ring) = (i, 0);
+    while ring + 1 < RINGS.len() && k >= RINGS[ring].1 {
+        k -= RINGS[ring].1;
+        ring += 1;
+    }
+    let (radius, slots) = RINGS[ring];
+    // 17 cm of arc between slots, centred on −y; beyond the last ring's slots, further out.
+    let spacing = 0.17 / radius;
+    let lap = k / slots;
+    let k = k % slots;
+    let angle = -std::f64::consts::FRAC_PI_2 + spacing * (k as f64 - (slots as f64 - 1.0) / 2.0);
+    let r = radius + 0.13 * lap as f64;
+    (Vector2::new(r * angle.cos(), r * angle.sin()), angle + std::f64::consts::FRAC_PI_2)
 }
 
 /// Sees `truth` with `camera`, and writes the scene a pose estimator would have produced.
@@ -288,7 +311,7 @@ pub fn synthesize(
         table_z: 0.0,
         epsilon_m: 0.01,
         library: library.clone(),
-        layout: layout_for(truth),
+        layout: layout_for(library, truth),
         target,
         camera: Some(camera.clone()),
     };

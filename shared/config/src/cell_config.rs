@@ -48,6 +48,7 @@ pub struct CellConfig {
     pub robot: RobotSection,
     pub planner: PlannerSection,
     pub gripper: Gripper,
+    pub motion: MotionSection,
     pub restart: RestartSection,
     pub log: LogSection,
 }
@@ -67,6 +68,8 @@ struct CellToml {
     planner: PlannerSection,
     #[serde(default)]
     gripper: Gripper,
+    #[serde(default)]
+    motion: MotionSection,
     #[serde(default)]
     restart: RestartSection,
     #[serde(default)]
@@ -283,6 +286,97 @@ impl Default for JointLimits {
     }
 }
 
+/// How motion moves the arm (`[motion]`).
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct MotionSection {
+    /// The arm's URDF (relative to cell.toml's folder): `ur5.urdf` or `ur5e.urdf`, matching
+    /// `robot.model`.
+    pub urdf: PathBuf,
+    /// From the flange to the point between the fingertips, along the tool axis (m).
+    pub tcp_offset_m: f64,
+    /// Picks and places are approached from, and left to, this far above (m).
+    pub approach_height_m: f64,
+    /// Every build starts and ends here (rad).
+    pub home_q_rad: [f64; 6],
+    /// The fingertips never leave this box (m, world frame).
+    pub workspace_min_m: [f64; 3],
+    pub workspace_max_m: [f64; 3],
+    /// Slows every path (0 < s ≤ 1): velocities × s, accelerations × s².
+    pub speed_scale: f64,
+    /// Fixed things in the cell the arm must not touch (camera stands, fixtures).
+    pub obstacles: Vec<ObstacleConfig>,
+}
+
+/// A fixed box in the cell.
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ObstacleConfig {
+    pub name: String,
+    pub center_m: [f64; 3],
+    pub half_m: [f64; 3],
+}
+
+impl Default for MotionSection {
+    fn default() -> Self {
+        use std::f64::consts::FRAC_PI_2;
+        Self {
+            urdf: PathBuf::from("ur5.urdf"),
+            tcp_offset_m: 0.15,
+            approach_height_m: 0.08,
+            home_q_rad: [0.0, -FRAC_PI_2, FRAC_PI_2, -FRAC_PI_2, -FRAC_PI_2, 0.0],
+            workspace_min_m: [-0.9, -0.9, -0.005],
+            workspace_max_m: [0.9, 0.9, 0.9],
+            speed_scale: 1.0,
+            obstacles: Vec::new(),
+        }
+    }
+}
+
+impl MotionSection {
+    fn validate(&self, limits: &JointLimits) -> Result<(), InputError> {
+        if !self.urdf.is_file() {
+            return Err(InputError::field(
+                "motion.urdf",
+                format!("{} does not exist or is not a file", self.urdf.display()),
+            ));
+        }
+        positive("motion.tcp_offset_m", self.tcp_offset_m)?;
+        positive("motion.approach_height_m", self.approach_height_m)?;
+        for i in 0..3 {
+            let (lo, hi) = (self.workspace_min_m[i], self.workspace_max_m[i]);
+            finite(&format!("motion.workspace_min_m[{i}]"), lo)?;
+            finite(&format!("motion.workspace_max_m[{i}]"), hi)?;
+            if lo >= hi {
+                return Err(InputError::field(
+                    format!("motion.workspace_max_m[{i}]"),
+                    format!("{hi} is not above workspace_min_m[{i}] ({lo})"),
+                ));
+            }
+        }
+        if !(self.speed_scale.is_finite() && self.speed_scale > 0.0 && self.speed_scale <= 1.0) {
+            return Err(InputError::field("motion.speed_scale", format!("{} must lie in (0, 1]", self.speed_scale)));
+        }
+        for (i, q) in self.home_q_rad.iter().enumerate() {
+            let key = format!("motion.home_q_rad[{i}]");
+            finite(&key, *q)?;
+            if *q < limits.position_min_rad[i] || *q > limits.position_max_rad[i] {
+                return Err(InputError::field(key, format!("{q} lies outside robot.joint_limits")));
+            }
+        }
+        for (n, o) in self.obstacles.iter().enumerate() {
+            if o.name.trim().is_empty() {
+                return Err(InputError::field(format!("motion.obstacles[{n}].name"), "is empty"));
+            }
+            for i in 0..3 {
+                finite(&format!("motion.obstacles[{n}].center_m[{i}]"), o.center_m[i])?;
+                positive(&format!("motion.obstacles[{n}].half_m[{i}]"), o.half_m[i])?;
+            }
+        }
+        Ok(())
+    }
+}
+
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Search {
@@ -429,9 +523,11 @@ impl CellConfig {
             robot: raw.robot,
             planner: raw.planner,
             gripper: raw.gripper,
+            motion: raw.motion,
             restart: raw.restart,
             log: raw.log,
         };
+        config.motion.urdf = resolve(&config.motion.urdf);
         config.cell.iceoryx2_config = resolve(&config.cell.iceoryx2_config);
         config.cell.var_dir = resolve(&config.cell.var_dir);
         config.perception.library = resolve(&config.perception.library);
@@ -501,6 +597,7 @@ impl CellConfig {
             return Err(InputError::field("planner.max_tilt_deg", format!("{} must lie in [0, 90]", pl.max_tilt_deg)));
         }
         self.gripper.check().map_err(|(key, reason)| InputError::field(format!("gripper.{key}"), reason))?;
+        self.motion.validate(&self.robot.joint_limits)?;
 
         let s = &self.restart;
         at_least("restart.initial_backoff_ms", s.initial_backoff_ms, 1)?;
@@ -657,6 +754,37 @@ layout_camera = "demo/layout-camera.json"
         assert!(e.to_string().contains(PREFIX_ENV), "{e}");
         let e = CellConfig::from_str(MINIMAL, &path, &over(None, Some("robot"))).unwrap_err();
         assert!(e.to_string().contains(BACKEND_ENV), "{e}");
+    }
+
+    #[test]
+    fn motion_settings_are_checked() {
+        let c = load(MINIMAL).unwrap();
+        assert!(c.motion.urdf.is_file(), "{}", c.motion.urdf.display());
+        assert_eq!(c.motion.speed_scale, 1.0);
+        let cases = [
+            ("[motion]\nurdf = \"missing.urdf\"\n", "motion.urdf", "does not exist"),
+            ("[motion]\nspeed_scale = 0.0\n", "motion.speed_scale", "(0, 1]"),
+            (
+                "[motion]\nworkspace_min_m = [0.5, 0.0, 0.0]\nworkspace_max_m = [0.4, 1.0, 1.0]\n",
+                "motion.workspace_max_m[0]",
+                "not above",
+            ),
+            ("[motion]\nhome_q_rad = [0.0, 0.0, 4.0, 0.0, 0.0, 0.0]\n", "motion.home_q_rad[2]", "joint_limits"),
+            (
+                "[[motion.obstacles]]\nname = \"stand\"\ncenter_m = [0.9, 0.0, 0.4]\nhalf_m = [0.03, 0.0, 0.4]\n",
+                "motion.obstacles[0].half_m[1]",
+                "",
+            ),
+        ];
+        for (extra, key, reason) in cases {
+            let e = load(&format!("{MINIMAL}{extra}")).unwrap_err().to_string();
+            assert!(e.contains(key) && e.contains(reason), "{extra}: {e}");
+        }
+        let ok = load(&format!(
+            "{MINIMAL}[[motion.obstacles]]\nname = \"stand\"\ncenter_m = [0.9, 0.0, 0.4]\nhalf_m = [0.03, 0.03, 0.4]\n"
+        ))
+        .unwrap();
+        assert_eq!(ok.motion.obstacles.len(), 1);
     }
 
     #[test]

@@ -27,6 +27,10 @@ pub struct Gripper {
     pub finger_length_m: f64,
     /// How far each finger opens beyond the primitive's faces before closing and after release (m).
     pub clearance_m: f64,
+    /// The gripper's body (palm) above the fingers: its size along the closing direction, across
+    /// it, and its height (m). It starts `finger_length_m` above the fingertips. The URDF's
+    /// `gripper` box is the same body.
+    pub palm_m: [f64; 3],
 }
 
 impl Default for Gripper {
@@ -39,6 +43,7 @@ impl Default for Gripper {
             finger_depth_m: 0.015,
             finger_length_m: 0.04,
             clearance_m: 0.008,
+            palm_m: [0.075, 0.085, 0.11],
         }
     }
 }
@@ -52,6 +57,9 @@ impl Gripper {
             ("finger_thickness_m", self.finger_thickness_m),
             ("finger_depth_m", self.finger_depth_m),
             ("finger_length_m", self.finger_length_m),
+            ("palm_m[0]", self.palm_m[0]),
+            ("palm_m[1]", self.palm_m[1]),
+            ("palm_m[2]", self.palm_m[2]),
         ] {
             if !(v.is_finite() && v > 0.0) {
                 return Err((key.to_string(), format!("{v} must be a positive length")));
@@ -109,9 +117,9 @@ impl Grasp {
         Ok(Grasp { closing, width_m, opening_m, depth_m: gripper.finger_depth_m.min(size.z / 2.0) })
     }
 
-    /// The volumes the two open fingers occupy around `held` (the primitive at its pose):
-    /// beside its long faces, from the fingertips up along the fingers.
-    pub fn finger_boxes(&self, gripper: &Gripper, held: &WorldBox) -> [WorldBox; 2] {
+    /// The volumes the open hand occupies around `held` (the primitive at its pose): the two
+    /// fingers beside its long faces, from the fingertips up, and the palm above them.
+    pub fn hand_boxes(&self, gripper: &Gripper, held: &WorldBox) -> [WorldBox; 3] {
         let k = self.closing.index();
         let along = self.closing.other().index();
         let offset = self.opening_m / 2.0 + gripper.finger_thickness_m / 2.0;
@@ -126,7 +134,13 @@ impl Grasp {
             c.z = tip + half.z;
             WorldBox::new(c, half)
         };
-        [finger(-1.0), finger(1.0)]
+        let mut palm_half = Vector3::zeros();
+        palm_half[k] = gripper.palm_m[0] / 2.0;
+        palm_half[along] = gripper.palm_m[1] / 2.0;
+        palm_half.z = gripper.palm_m[2] / 2.0;
+        let mut palm = held.center;
+        palm.z = tip + gripper.finger_length_m + palm_half.z;
+        [finger(-1.0), finger(1.0), WorldBox::new(palm, palm_half)]
     }
 }
 
@@ -144,10 +158,13 @@ mod tests {
         assert_eq!(Grasp::of(&g, &brick, true).unwrap().closing, Axis::X);
         assert!((grasp.depth_m - 0.015).abs() < 1e-12);
         let held = WorldBox::primitive(&brick, false, Vector3::new(0.0, 0.0, 0.015));
-        let [a, b] = grasp.finger_boxes(&g, &held);
+        let [a, b, palm] = grasp.hand_boxes(&g, &held);
         assert!(a.max(1) < held.min(1) && b.min(1) > held.max(1));
         assert!((a.bottom() - (0.03 - 0.015)).abs() < 1e-12);
         assert!(!a.intersects(&held, 1e-9));
+        // The palm sits a finger's length above the fingertips, wider than the brick.
+        assert!((palm.bottom() - (0.015 + 0.04)).abs() < 1e-12);
+        assert!(palm.min(1) < held.min(1) && !palm.intersects(&held, 1e-9));
     }
 
     #[test]

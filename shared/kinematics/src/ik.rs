@@ -104,31 +104,26 @@ fn reaches(at: &Frame, target: &Frame) -> bool {
 /// `[min, max]` on every joint, each joint taken in whichever turn (±2π) is nearest
 /// `current` inside its limits. `None` when no solution fits the limits.
 pub fn closest_within_limits(solutions: &[Joints], current: &Joints, min: &Joints, max: &Joints) -> Option<Joints> {
-    let mut best: Option<(f64, Joints)> = None;
-    for s in solutions {
-        let mut q = *s;
-        let mut fits = true;
-        for j in 0..6 {
-            let near = [-TAU, 0.0, TAU]
-                .iter()
-                .map(|k| s[j] + k)
-                .filter(|v| (min[j]..=max[j]).contains(v))
-                .min_by(|a, b| (a - current[j]).abs().total_cmp(&(b - current[j]).abs()));
-            match near {
-                Some(v) => q[j] = v,
-                None => {
-                    fits = false;
-                    break;
-                }
+    by_distance_within_limits(solutions, current, min, max).into_iter().next()
+}
+
+/// Every solution that fits `[min, max]` (each joint in the turn nearest `current`), nearest
+/// `current` first; ties keep the solutions' order.
+pub fn by_distance_within_limits(solutions: &[Joints], current: &Joints, min: &Joints, max: &Joints) -> Vec<Joints> {
+    let mut fitting: Vec<(f64, Joints)> = solutions
+        .iter()
+        .filter_map(|s| {
+            let mut q = *s;
+            for j in 0..6 {
+                q[j] = [-TAU, 0.0, TAU]
+                    .iter()
+                    .map(|k| s[j] + k)
+                    .filter(|v| (min[j]..=max[j]).contains(v))
+                    .min_by(|a, b| (a - current[j]).abs().total_cmp(&(b - current[j]).abs()))?;
             }
-        }
-        if !fits {
-            continue;
-        }
-        let cost = (q - current).norm_squared();
-        if best.is_none_or(|(c, _)| cost < c) {
-            best = Some((cost, q));
-        }
-    }
-    best.map(|(_, q)| q)
+            Some(((q - current).norm_squared(), q))
+        })
+        .collect();
+    fitting.sort_by(|a, b| a.0.total_cmp(&b.0));
+    fitting.into_iter().map(|(_, q)| q).collect()
 }

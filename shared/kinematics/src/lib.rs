@@ -12,6 +12,6 @@ pub mod joints;
 pub mod urdf_chain;
 
 pub use dh::Arm;
-pub use ik::{IkSolutions, closest_within_limits, inverse};
+pub use ik::{IkSolutions, by_distance_within_limits, closest_within_limits, inverse};
 pub use joints::{Joints, wrap_angle};
 pub use urdf_chain::{LinkShape, UrdfArm, UrdfError};
