@@ -102,7 +102,9 @@
   </joint>
   <link name="tool0"/>
   <!-- A parallel gripper (Robotiq 2F-85 sized) on the flange. Its fingers open and close,
-       so motion models them from the [gripper] section of cell.toml; this is the body. -->
+       so motion models them from the [gripper] section of cell.toml; this is the body, 73 mm
+       along the closing direction (tool y) and 83 mm across. The planner keeps [gripper]
+       palm_m = 75 x 85 mm clear, 1 mm to spare on every side. -->
   <joint name="tool0-gripper" type="fixed">
     <parent link="tool0"/>
     <child link="gripper"/>
@@ -111,7 +113,7 @@
   <link name="gripper">
     <collision>
       <origin xyz="0 0 0.055" rpy="0 0 0"/>
-      <geometry><box size="0.085 0.075 0.11"/></geometry>
+      <geometry><box size="0.083 0.073 0.11"/></geometry>
     </collision>
   </link>
 </robot>

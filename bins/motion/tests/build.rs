@@ -1,5 +1,5 @@
-//! Every motion of a plan, planned before the arm moves: B's plan from the planner (8
-//! primitives, 2 of them inferred) is planned whole, every path continuous and timed within
+//! Every motion of a plan, planned before the arm moves: C's plan from the planner (11
+//! primitives, 3 of them inferred) is planned whole, every path continuous and timed within
 //! the limits; a plan that cannot be built is refused with the step and the phase.
 #![allow(clippy::unwrap_used)] // a test that cannot unwrap has failed
 
@@ -18,9 +18,9 @@ fn cell() -> Cell {
 }
 
 #[test]
-fn the_plan_of_b_is_planned_whole_and_the_same_twice() {
+fn the_plan_of_c_is_planned_whole_and_the_same_twice() {
     let cell = cell();
-    let c = suite::paper_structures().swap_remove(1);
+    let c = suite::paper_structures().swap_remove(2);
     let (plan, _) = solve(&c.synth.scene, &Settings::default(), &mut || false).unwrap();
     let build = plan_build(&cell, &c.synth.scene, &plan, &cell.home).unwrap();
     assert_eq!(build.steps.len(), plan.steps.len());
@@ -70,12 +70,12 @@ fn a_place_out_of_reach_is_refused_naming_the_step_and_phase() {
 
 #[test]
 fn a_plan_whose_palm_would_hit_a_placed_primitive_is_refused() {
-    // The planner keeps the fingers clear of what is built, not yet the palm above them: in
-    // C's plan for seed 0 the third pillar goes down beside a taller one, and the gripper's
-    // body would hit it. Motion finds that before the arm moves.
+    // Planned keeping only the fingers clear, C's plan for seed 0 sets a pillar down beside a
+    // taller one, and the gripper's body would hit it. Motion finds that before the arm moves.
     let cell = cell();
     let c = suite::paper_structures().swap_remove(2);
-    let (plan, _) = solve(&c.synth.scene, &Settings::default(), &mut || false).unwrap();
+    let fingers_only = Settings::default().with(|p| p.palm_clearance = false);
+    let (plan, _) = solve(&c.synth.scene, &fingers_only, &mut || false).unwrap();
     let e = plan_build(&cell, &c.synth.scene, &plan, &cell.home).unwrap_err();
     assert!(matches!(&e, BuildError::Phase { phase: Phase::DescendPlace, .. }), "{e}");
     assert!(e.to_string().contains("`gripper` touches `placed"), "{e}");

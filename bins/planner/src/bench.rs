@@ -325,6 +325,15 @@ pub fn bench(options: &BenchOptions, base: &Settings) -> String {
             options.generated,
             100.0 * ok as f64 / options.generated as f64
         );
+        if base.planner.palm_clearance {
+            let fingers_only = base.seeded(0).with(|p| p.palm_clearance = false);
+            let ok = (0..options.generated).filter(|&k| run_one(&suite::generated(k), &fingers_only).success).count();
+            let _ = writeln!(
+                out,
+                "the same scenes keeping only the fingers clear (`--no-palm-clearance`): {ok}/{} successes",
+                options.generated
+            );
+        }
     }
     out
 }

@@ -77,6 +77,9 @@ struct SearchArgs {
     /// Let the open fingers touch primitives already placed.
     #[arg(long)]
     no_gripper_clearance: bool,
+    /// Keep the fingers clear of what is built, but not the palm above them.
+    #[arg(long)]
+    no_palm_clearance: bool,
     /// The stability margin (m).
     #[arg(long)]
     margin: Option<f64>,
@@ -335,6 +338,7 @@ fn settings(args: &SearchArgs) -> Result<Settings, ExitCode> {
     s.planner.penetration_removal &= !args.no_penetration_removal;
     s.planner.check_prefixes &= !args.no_prefix_check;
     s.planner.gripper_clearance &= !args.no_gripper_clearance;
+    s.planner.palm_clearance &= !args.no_palm_clearance;
     Ok(s)
 }
 

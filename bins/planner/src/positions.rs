@@ -357,11 +357,9 @@ fn fingers(problem: &Problem, settings: &Settings, state: &State, boxes: &[World
             let ty = &problem.types[problem.prims[step.prim as usize].ty];
             Grasp::of(&settings.gripper, &ty.size, step.rotated)
                 .map(|g| {
-                    // The fingers only: with the palm too, C and the generated scenes are
-                    // solved less often (measured, see issue 4's note); motion checks the
-                    // palm against what is built and refuses a plan it would hit.
-                    let [a, b, _palm] = g.hand_boxes(&settings.gripper, &boxes[step.prim as usize]);
-                    vec![a, b]
+                    let hand = g.hand_boxes(&settings.gripper, &boxes[step.prim as usize]);
+                    // The fingers, and with `palm_clearance` the palm above them.
+                    hand[..if settings.planner.palm_clearance { 3 } else { 2 }].to_vec()
                 })
                 .unwrap_or_default()
         })

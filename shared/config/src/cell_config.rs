@@ -412,6 +412,8 @@ pub struct PlannerSection {
     pub check_prefixes: bool,
     /// Keep the open fingers clear of the primitives already placed.
     pub gripper_clearance: bool,
+    /// With `gripper_clearance`, keep the palm above the fingers (`[gripper] palm_m`) clear too.
+    pub palm_clearance: bool,
     /// An estimate whose roll or pitch exceeds this is an outlier (degrees).
     pub max_tilt_deg: f64,
     /// Once a valid plan exists, stop after this many rollouts without improvement (0: never).
@@ -432,6 +434,7 @@ impl Default for PlannerSection {
             friction: 0.5,
             check_prefixes: true,
             gripper_clearance: true,
+            palm_clearance: true,
             max_tilt_deg: 10.0,
             patience_rollouts: 4000,
         }
