@@ -122,7 +122,7 @@ fn once_exits_with_the_documented_codes() {
     let demo = cell_harness::repo().join("config/demo");
     let (code, text) = once(&cell, &demo);
     assert_eq!(code, 0, "{text}");
-    assert!(text.contains("planned scene a07fec83087cf549 in 11 steps"), "the planner planned the demo: {text}");
+    assert!(text.contains("planned scene 34938028cf61fd01 in 11 steps"), "the planner planned the demo: {text}");
     assert!(cell.shm_files().is_empty(), "--once cleans up: {:#?}", cell.shm_files());
 
     // A malformed CSV in the scene folder: exit 2, naming the file and the line.

@@ -40,13 +40,14 @@ impl Inbox {
         &self.dir
     }
 
-    /// The entries that are complete now, oldest name first.
+    /// The entries that are complete now, oldest first (by time stamp, then name), so that
+    /// of several scenes taken at once the newest is published last.
     pub fn ready(&mut self, now: Instant) -> Vec<PathBuf> {
         let Ok(entries) = std::fs::read_dir(&self.dir) else {
             return Vec::new();
         };
         let mut present = Vec::new();
-        let mut ready = Vec::new();
+        let mut ready: Vec<(Option<SystemTime>, PathBuf)> = Vec::new();
         for entry in entries.flatten() {
             let path = entry.path();
             if !is_candidate(&path) {
@@ -60,7 +61,7 @@ impl Inbox {
             match self.seen.get(&path) {
                 Some((old, since)) if *old == sig => {
                     if now.duration_since(*since) >= self.settle {
-                        ready.push(path);
+                        ready.push((sig.modified, path));
                     }
                 }
                 _ => {
@@ -71,7 +72,7 @@ impl Inbox {
         self.seen.retain(|p, _| present.contains(p));
         self.stuck.retain(|p, _| present.contains(p));
         ready.sort();
-        ready
+        ready.into_iter().map(|(_, path)| path).collect()
     }
 
     /// Moves a taken entry to `accepted/`.
@@ -162,6 +163,22 @@ mod tests {
         ));
         let _ = std::fs::remove_dir_all(&d);
         d
+    }
+
+    #[test]
+    fn the_oldest_entry_comes_first_whatever_its_name() {
+        let root = temp();
+        let mut inbox =
+            Inbox::new(root.join("inbox"), root.join("accepted"), root.join("rejected"), Duration::from_millis(10))
+                .unwrap();
+        let (old, new) = (inbox.dir().join("scene-b.json"), inbox.dir().join("scene-a.json"));
+        std::fs::write(&old, "{}").unwrap();
+        std::fs::write(&new, "{}").unwrap();
+        let an_hour_ago = SystemTime::now() - Duration::from_secs(3600);
+        std::fs::File::options().write(true).open(&old).unwrap().set_modified(an_hour_ago).unwrap();
+        let t0 = Instant::now();
+        assert!(inbox.ready(t0).is_empty());
+        assert_eq!(inbox.ready(t0 + Duration::from_millis(20)), vec![old, new]);
     }
 
     #[test]
