@@ -226,7 +226,8 @@ pub fn layout_for(library: &Library, truth: &Truth) -> Vec<LayoutPrimitive> {
 
 /// Where the `i`-th primitive lies before the build: on rings around the robot's base on its
 /// −y side (radius 0.42, 0.55 and 0.68 m, within the arm's reach from above), 17 cm apart
-/// along the ring, long side along it, so that no two touch and every one can be picked.
+/// along the ring, long side along it, so that no two touch and every one can be picked;
+/// centred 20° behind −y, clear of the build area in front of the target.
 fn layout_slot(i: usize) -> (Vector2<f64>, f64) {
     const RINGS: [(f64, usize); 3] = [(0.55, 7), (0.42, 5), (0.68, 8)];
     let (mut k, mut ring) = (i, 0);
@@ -239,7 +240,7 @@ fn layout_slot(i: usize) -> (Vector2<f64>, f64) {
     let spacing = 0.17 / radius;
     let lap = k / slots;
     let k = k % slots;
-    let angle = -std::f64::consts::FRAC_PI_2 + spacing * (k as f64 - (slots as f64 - 1.0) / 2.0);
+    let angle = -110f64.to_radians() + spacing * (k as f64 - (slots as f64 - 1.0) / 2.0);
     let r = radius + 0.13 * lap as f64;
     (Vector2::new(r * angle.cos(), r * angle.sin()), angle + std::f64::consts::FRAC_PI_2)
 }

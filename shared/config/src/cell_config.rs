@@ -118,7 +118,7 @@ pub struct BuildAreaSection {
 
 impl Default for BuildAreaSection {
     fn default() -> Self {
-        Self { offset: [0.0, -0.30, 0.0] }
+        Self { offset: [0.0, -0.40, 0.0] }
     }
 }
 
