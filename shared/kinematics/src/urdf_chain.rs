@@ -110,7 +110,7 @@ impl UrdfArm {
                 .joints
                 .iter()
                 .filter(|j| j.parent.link == at)
-                .find(|j| leads_to(&robot, &j.child.link, FLANGE, 0))
+                .find(|j| leads_to(&robot, &j.child.link, FLANGE))
                 .ok_or_else(|| chain_err(&at, format!("no joint leads on to `{FLANGE}`")))?;
             let origin = pose(&next.origin);
             let axis = match &next.joint_type {
@@ -229,13 +229,22 @@ fn shape_is_finite(shape: &Shape) -> bool {
     }
 }
 
-/// Whether `to` lies below `from` (a cycle in a malformed file stops at 64 levels).
-fn leads_to(robot: &urdf_rs::Robot, from: &str, to: &str, depth: usize) -> bool {
-    from == to
-        || (depth < 64
-            && robot
-                .joints
-                .iter()
-                .filter(|j| j.parent.link == from)
-                .any(|j| leads_to(robot, &j.child.link, to, depth + 1)))
+/// Whether `to` lies below `from`, searched breadth first with each link visited once (a
+/// malformed file may have cycles or many paths).
+fn leads_to(robot: &urdf_rs::Robot, from: &str, to: &str) -> bool {
+    let mut seen = vec![from.to_string()];
+    let mut i = 0;
+    while i < seen.len() {
+        if seen[i] == to {
+            return true;
+        }
+        let at = seen[i].clone();
+        for j in robot.joints.iter().filter(|j| j.parent.link == at) {
+            if !seen.contains(&j.child.link) {
+                seen.push(j.child.link.clone());
+            }
+        }
+        i += 1;
+    }
+    false
 }

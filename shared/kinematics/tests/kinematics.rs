@@ -214,6 +214,18 @@ fn bad_urdf_files_are_refused_with_the_file_and_the_link() {
     assert!(e.contains("5 moving joints"), "{e}");
     let e = UrdfArm::parse("<robot", path).unwrap_err().to_string();
     assert!(e.contains("bad.urdf"), "{e}");
+    // Many crossing joints (every link a child of every earlier one) and a cycle are refused
+    // at once, not searched path by path.
+    let mut tangle = String::from("<robot name=\"t\"><link name=\"base\"/>");
+    for i in 0..40 {
+        tangle += &format!("<link name=\"l{i}\"/>");
+        for p in (0..i).map(|p| format!("l{p}")).chain(["base".to_string()]) {
+            tangle +=
+                &format!("<joint name=\"{p}-{i}\" type=\"fixed\"><parent link=\"{p}\"/><child link=\"l{i}\"/></joint>");
+        }
+    }
+    tangle += "<joint name=\"back\" type=\"fixed\"><parent link=\"l39\"/><child link=\"base\"/></joint></robot>";
+    assert!(UrdfArm::parse(&tangle, path).is_err());
     let e = UrdfArm::load(Path::new("/nonexistent/ur5.urdf")).unwrap_err().to_string();
     assert!(e.contains("/nonexistent/ur5.urdf"), "{e}");
 }
