@@ -93,7 +93,8 @@ pub struct StepMotions {
 #[derive(Clone, Debug, PartialEq)]
 pub struct BuildMotions {
     pub steps: Vec<StepMotions>,
-    pub home: Vec<Joints>,
+    /// A timed path, like every other.
+    pub home: Motion,
 }
 
 /// Why a plan is refused before the arm moves.
@@ -360,5 +361,6 @@ pub fn plan_build(cell: &Cell, scene: &Scene, plan: &Plan, start: &Joints) -> Re
         &mut free,
     )
     .map_err(|e| BuildError::Home(e.to_string()))?;
+    let home = cell.timed(Phase::Retreat, home).map_err(BuildError::Home)?;
     Ok(BuildMotions { steps, home })
 }

@@ -47,8 +47,10 @@ fn the_plan_of_c_is_planned_whole_and_the_same_twice() {
             }
         }
     }
-    assert_eq!(build.home.first(), Some(&at));
-    assert_eq!(build.home.last(), Some(&cell.home));
+    let Motion::Path { waypoints: home, path, .. } = &build.home else { panic!("the way home is a path") };
+    assert_eq!(home.first(), Some(&at));
+    assert_eq!(home.last(), Some(&cell.home));
+    assert_eq!(path.knots().last().unwrap().q, cell.home);
     assert_eq!(plan_build(&cell, &c.synth.scene, &plan, &cell.home).unwrap(), build, "deterministic");
 }
 

@@ -68,9 +68,13 @@ fn out_of_reach_blocked_and_singular_lines_are_refused() {
     let near = Joints::from([0.3, -1.4, 1.4, -0.6, 0.08, 0.0]);
     let across = arm.forward(&Joints::from([0.3, -1.4, 1.4, -0.6, -0.08, 0.0]));
     let coarse = LineSettings { max_joint_step: 0.05, ..LineSettings::default() };
+    // Half-way, at q5 = 0, joints 4 and 6 would swing round: refused there.
     match line(&arm, &near, &across, &limits, &coarse, &mut |_| Ok(())) {
-        Err(LineError::Discontinuous { .. }) | Err(LineError::Unreachable { .. }) => {}
-        Ok(path) => assert!(path.windows(2).all(|w| (w[1] - w[0]).amax() <= 0.05)),
-        Err(e) => panic!("{e}"),
+        Err(LineError::Discontinuous { percent, joint, jump }) => {
+            assert!((45.0..=55.0).contains(&percent), "{percent}");
+            assert!(joint == 3 || joint == 5, "{joint}");
+            assert!(jump > 0.05);
+        }
+        other => panic!("{other:?}"),
     }
 }

@@ -90,16 +90,9 @@ impl Arm {
         }
     }
 
-    /// Per link: (d, a, α).
-    pub fn links(&self) -> [(f64, f64, f64); 6] {
-        [
-            (self.d1, 0.0, ALPHA[0]),
-            (0.0, self.a2, ALPHA[1]),
-            (0.0, self.a3, ALPHA[2]),
-            (self.d4, 0.0, ALPHA[3]),
-            (self.d5, 0.0, ALPHA[4]),
-            (self.d6, 0.0, ALPHA[5]),
-        ]
+    /// Per link: (d, a); the twists are [`ALPHA`].
+    pub fn links(&self) -> [(f64, f64); 6] {
+        [(self.d1, 0.0), (0.0, self.a2), (0.0, self.a3), (self.d4, 0.0), (self.d5, 0.0), (self.d6, 0.0)]
     }
 
     /// The flange pose in the base frame.
@@ -111,5 +104,18 @@ impl Arm {
     pub fn forward_frame(&self, q: &Joints) -> Frame {
         let links = self.links();
         (0..6).fold(Frame::IDENTITY, |t, i| t.then(&Frame::link(q[i], links[i].0, links[i].1, i)))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_exact_twists_are_the_sines_and_cosines_of_alpha() {
+        for i in 0..6 {
+            assert!((SIN_ALPHA[i] - ALPHA[i].sin()).abs() < 1e-15);
+            assert!((COS_ALPHA[i] - ALPHA[i].cos()).abs() < 1e-15);
+        }
     }
 }
