@@ -72,11 +72,14 @@ fn a_place_out_of_reach_is_refused_naming_the_step_and_phase() {
 
 #[test]
 fn a_plan_whose_palm_would_hit_a_placed_primitive_is_refused() {
-    // Planned keeping only the fingers clear, C's plan for seed 0 sets a pillar down beside a
+    // Planned keeping only the fingers clear at the place, C's plan for seed 0 sets a pillar down beside a
     // taller one, and the gripper's body would hit it. Motion finds that before the arm moves.
     let cell = cell();
     let c = suite::paper_structures().swap_remove(2);
-    let fingers_only = Settings::default().with(|p| p.palm_clearance = false);
+    let fingers_only = Settings::default().with(|p| {
+        p.palm_clearance = false;
+        p.descent_clearance_m = 0.0;
+    });
     let (plan, _) = solve(&c.synth.scene, &fingers_only, &mut || false).unwrap();
     let e = plan_build(&cell, &c.synth.scene, &plan, &cell.home).unwrap_err();
     assert!(matches!(&e, BuildError::Phase { phase: Phase::DescendPlace, .. }), "{e}");

@@ -293,7 +293,8 @@ pub fn bench(options: &BenchOptions, base: &Settings) -> String {
         }
     }
     if options.generated > 0 {
-        let _ = writeln!(out, "\n## Generated suite ({} scenes, seed 0)\n", options.generated);
+        let seed = base.planner.seed;
+        let _ = writeln!(out, "\n## Generated suite ({} scenes, seed {seed})\n", options.generated);
         let _ = writeln!(
             out,
             "| scene | N | detected | fp | outlier | success | rollouts | ms | note |\n|---|---|---|---|---|---|---|---|---|"
@@ -302,7 +303,7 @@ pub fn bench(options: &BenchOptions, base: &Settings) -> String {
         let mut worst: f64 = 0.0;
         for k in 0..options.generated {
             let g = suite::generated(k);
-            let r = run_one(&g, &base.seeded(0));
+            let r = run_one(&g, base);
             ok += usize::from(r.success);
             worst = worst.max(r.time_ms);
             let fp = g.synth.sources.iter().filter(|s| matches!(s, crate::synth::Source::FalsePositive)).count();
@@ -326,7 +327,7 @@ pub fn bench(options: &BenchOptions, base: &Settings) -> String {
             100.0 * ok as f64 / options.generated as f64
         );
         if base.planner.palm_clearance {
-            let fingers_only = base.seeded(0).with(|p| p.palm_clearance = false);
+            let fingers_only = base.with(|p| p.palm_clearance = false);
             let ok = (0..options.generated).filter(|&k| run_one(&suite::generated(k), &fingers_only).success).count();
             let _ = writeln!(
                 out,

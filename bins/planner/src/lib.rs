@@ -18,6 +18,7 @@
 pub mod active_set;
 pub mod bench;
 pub mod convex;
+pub mod evidence;
 #[cfg(feature = "physics")]
 pub mod physics;
 pub mod plan_output;

@@ -170,6 +170,18 @@ fn main() -> ExitCode {
                         plan.elapsed_ms,
                         outcome.stop
                     );
+                    let s = &outcome.stats;
+                    eprintln!(
+                        "  {} infeasible, {} interpenetrating, {} stability checks, {} visibility checks, {} fell ({} repaired), {} solves, {} tree nodes",
+                        s.infeasible,
+                        s.penetrating,
+                        s.stability_checks,
+                        s.visibility_checks,
+                        s.fell,
+                        s.repaired,
+                        s.solves,
+                        s.tree_nodes
+                    );
                     write_text(&(plan.to_json_string() + "\n"), out.as_deref())
                 }
                 Err(e) => {

@@ -348,18 +348,34 @@ pub fn penetrations(problem: &Problem, state: &State, placement: &Placement) -> 
     out
 }
 
-/// The finger boxes of each step's primitive at its place pose (none if it cannot be held).
+/// What must be clear of the primitives built before each step (none if it cannot be held):
+/// the open fingers at the place pose, with `palm_clearance` the palm above them, and all of
+/// it, with the held primitive's own column, swept up by `descent_clearance_m` (the hand
+/// comes straight down).
 fn fingers(problem: &Problem, settings: &Settings, state: &State, boxes: &[WorldBox]) -> Vec<Vec<WorldBox>> {
+    let rise = settings.planner.descent_clearance_m;
+    let swept = |b: &WorldBox| {
+        WorldBox::new(b.center + Vector3::new(0.0, 0.0, rise / 2.0), b.half + Vector3::new(0.0, 0.0, rise / 2.0))
+    };
     state
         .steps
         .iter()
         .map(|step| {
             let ty = &problem.types[problem.prims[step.prim as usize].ty];
+            let held = &boxes[step.prim as usize];
             Grasp::of(&settings.gripper, &ty.size, step.rotated)
                 .map(|g| {
-                    let hand = g.hand_boxes(&settings.gripper, &boxes[step.prim as usize]);
-                    // The fingers, and with `palm_clearance` the palm above them.
-                    hand[..if settings.planner.palm_clearance { 3 } else { 2 }].to_vec()
+                    let hand = g.hand_boxes(&settings.gripper, held);
+                    let mut out: Vec<WorldBox> =
+                        hand[..if settings.planner.palm_clearance { 3 } else { 2 }].iter().map(swept).collect();
+                    if rise > 0.0 {
+                        let above = WorldBox::new(
+                            Vector3::new(held.center.x, held.center.y, held.top() + rise / 2.0),
+                            Vector3::new(held.half.x, held.half.y, rise / 2.0),
+                        );
+                        out.push(above);
+                    }
+                    out
                 })
                 .unwrap_or_default()
         })

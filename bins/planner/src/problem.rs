@@ -5,7 +5,7 @@
 //! unplaced primitive of a type; which detection a primitive matches is part of each operator.
 
 use copycell_geometry::{Grasp, WorldBox, manhattan};
-use copycell_model::{ContentId, Name, Pose, Scene};
+use copycell_model::{Camera, ContentId, Name, Pose, Scene};
 use nalgebra::{Vector2, Vector3};
 
 use crate::settings::Settings;
@@ -80,6 +80,8 @@ pub struct Problem {
     pub aside: Vector2<f64>,
     /// At most this many targets can be matched by any plan (see [`Problem::matchable_bound`]).
     pub matchable: usize,
+    /// The camera that saw the target, if the scene says: the source of negative evidence.
+    pub camera: Option<Camera>,
 }
 
 impl Problem {
@@ -163,6 +165,7 @@ impl Problem {
             anchor,
             aside,
             matchable: 0,
+            camera: scene.camera.clone(),
         };
         problem.matchable = problem.matchable_bound();
         Ok(problem)

@@ -25,6 +25,7 @@ use std::time::Instant;
 use rand::rngs::SmallRng;
 use rand::{Rng, SeedableRng};
 
+use crate::evidence;
 use crate::positions::{Placement, PlacementError, Rigour, place_as};
 use crate::problem::Problem;
 use crate::reward::Matches;
@@ -40,6 +41,8 @@ pub struct Candidate {
     pub state: State,
     pub placement: Placement,
     pub matches: Matches,
+    /// Inferred primitives the scene's camera would plainly see ([`crate::evidence`]).
+    pub contradictions: usize,
 }
 
 /// Why the search stopped.
@@ -65,6 +68,8 @@ pub struct Stats {
     pub infeasible: u64,
     pub penetrating: u64,
     pub stability_checks: u64,
+    /// Candidates whose inferred primitives were ray-cast against the scene's camera.
+    pub visibility_checks: u64,
     pub fell: u64,
     /// Candidates that fell, then stood once placed under the load-path constraints.
     pub repaired: u64,
@@ -139,8 +144,12 @@ impl Run<'_> {
     /// Whether the search should stop before the next rollout.
     fn should_stop(&self, started: Instant, cancel: &mut dyn FnMut() -> bool) -> Option<StopReason> {
         let s = self.settings;
+        // Reward 1 stops the search, as in the paper. Short of it, the bound on what can be
+        // matched stops it early, but only once the detections left out are not the ones an
+        // image-contradicting plan leaves out.
         if let Some(best) = &self.best
-            && best.matches.count() >= self.problem.matchable
+            && (best.matches.count() == self.problem.targets.len()
+                || (best.matches.count() >= self.problem.matchable && best.contradictions == 0))
         {
             return Some(StopReason::Matched);
         }
@@ -202,7 +211,7 @@ impl Run<'_> {
                 if untried > 0 {
                     let pick = {
                         let list = nodes[node].untried.as_deref().unwrap_or(&[]);
-                        pick_guided(list, self.settings.planner.guided, &mut self.rng)
+                        pick_guided(self.problem, &state, list, self.settings.planner.guided, &mut self.rng)
                     };
                     let action = nodes[node].untried.as_mut().map(|u| u.swap_remove(pick));
                     let Some(action) = action else { break };
@@ -287,7 +296,9 @@ impl Run<'_> {
                     let (actions, wanted, useful) =
                         (&mut self.scratch.actions, &self.scratch.wanted, &mut self.scratch.useful);
                     useful.clear();
-                    for item in items.iter().filter(|i| i.target.is_none()) {
+                    let spare =
+                        |i: &&Item| i.target.is_none() && state.spare(problem, problem.prims[i.prim as usize].ty) > 0;
+                    for item in items.iter().filter(spare) {
                         actions.clear();
                         state.supports_for(problem, &self.rules, *item, None, actions);
                         useful.extend(actions.iter().copied().filter(|a| {
@@ -304,9 +315,20 @@ impl Run<'_> {
                     chosen = Some(useful[self.rng.random_range(0..useful.len())]);
                 }
             }
-            if chosen.is_none() {
-                let skip_targets = self.settings.planner.guided;
-                'items: for item in items.iter().filter(|i| !(skip_targets && i.target.is_some())) {
+            // Guided, a primitive an open detection of its type needs is inferred only when
+            // nothing else can move.
+            let guided = self.settings.planner.guided;
+            for allow_giving_up in [!guided, true] {
+                if chosen.is_some() {
+                    break;
+                }
+                let eligible = |i: &&Item| {
+                    !(guided && i.target.is_some())
+                        && (allow_giving_up
+                            || i.target.is_some()
+                            || state.spare(problem, problem.prims[i.prim as usize].ty) > 0)
+                };
+                'items: for item in items.iter().filter(eligible) {
                     let mut kinds = SupportKind::ALL;
                     shuffle(&mut kinds, &mut self.rng);
                     for kind in kinds {
@@ -347,19 +369,19 @@ impl Run<'_> {
             }
         };
         let mut reward = matches.reward(self.settings.planner.reward);
-        if self.improves(&matches) {
+        if let Some(contradictions) = self.contender(&built, &placement, &matches) {
             match self.stability(&built, &placement) {
-                Stability::Stands => self.keep(Candidate { state: built, placement, matches }),
+                Stability::Stands => self.keep(Candidate { state: built, placement, matches, contradictions }),
                 Stability::Falls { .. } => {
                     self.stats.fell += 1;
                     reward = 0.0;
                     if let Ok((built, placement, matches)) = self.positioned(&state, Rigour::LoadPaths)
-                        && self.improves(&matches)
+                        && let Some(contradictions) = self.contender(&built, &placement, &matches)
                         && self.stability(&built, &placement) == Stability::Stands
                     {
                         self.stats.repaired += 1;
                         reward = matches.reward(self.settings.planner.reward);
-                        self.keep(Candidate { state: built, placement, matches });
+                        self.keep(Candidate { state: built, placement, matches, contradictions });
                     }
                 }
             }
@@ -383,8 +405,20 @@ impl Run<'_> {
         Ok((state, placement, matches))
     }
 
-    fn improves(&self, matches: &Matches) -> bool {
-        self.best.as_ref().is_none_or(|b| matches.count() > b.matches.count())
+    /// If a candidate would beat the best so far, its contradictions: it beats it by matching
+    /// more detections, or as many with fewer contradictions. The camera is consulted only
+    /// when that can decide.
+    fn contender(&mut self, state: &State, placement: &Placement, matches: &Matches) -> Option<usize> {
+        let count = matches.count();
+        let best = self.best.as_ref().map(|b| (b.matches.count(), b.contradictions));
+        if best.is_some_and(|(c, k)| count < c || (count == c && k == 0)) {
+            return None;
+        }
+        self.stats.visibility_checks += 1;
+        let p = &self.settings.planner;
+        let contradictions =
+            evidence::contradictions(self.problem, state, placement, p.inferred_visible_max, p.detected_visible_min);
+        best.is_none_or(|(c, k)| count > c || contradictions < k).then_some(contradictions)
     }
 
     /// The exact static check of a candidate (and, by the settings, of its prefixes).
@@ -422,13 +456,18 @@ fn uct(node: &Node, parent_visits: f64) -> f64 {
     node.total / n + UCT_C * (parent_visits.ln() / n).sqrt()
 }
 
-/// A random index into `actions`; guided, among those that match a detection if any do.
-fn pick_guided(actions: &[Action], guided: bool, rng: &mut SmallRng) -> usize {
+/// A random index into `actions`. Guided, among those that match a detection if any do, and
+/// otherwise among those that give no detection up, if any do.
+fn pick_guided(problem: &Problem, state: &State, actions: &[Action], guided: bool, rng: &mut SmallRng) -> usize {
     if guided {
-        let targeted = actions.iter().filter(|a| a.target.is_some()).count();
-        if targeted > 0 {
-            let k = rng.random_range(0..targeted);
-            return actions.iter().enumerate().filter(|(_, a)| a.target.is_some()).nth(k).map_or(0, |(i, _)| i);
+        let tiers: [&dyn Fn(&Action) -> bool; 2] =
+            [&|a| a.target.is_some(), &|a| !state.gives_up_a_detection(problem, a)];
+        for tier in tiers {
+            let count = actions.iter().filter(|a| tier(a)).count();
+            if count > 0 {
+                let k = rng.random_range(0..count);
+                return actions.iter().enumerate().filter(|(_, a)| tier(a)).nth(k).map_or(0, |(i, _)| i);
+            }
         }
     }
     rng.random_range(0..actions.len())

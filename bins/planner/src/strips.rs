@@ -217,6 +217,21 @@ impl State {
         }
     }
 
+    /// How many unplaced primitives of type `ty` are left over once each open detection of
+    /// the type has one: the ones free to be inferred without giving a detection up.
+    pub fn spare(&self, problem: &Problem, ty: usize) -> usize {
+        let unplaced = problem.prims_of_type[ty].iter().filter(|&&p| !self.is_placed(p)).count();
+        let open =
+            (0..problem.targets.len()).filter(|&t| problem.targets[t].ty == ty && self.claimed & (1 << t) == 0).count();
+        unplaced.saturating_sub(open)
+    }
+
+    /// Whether `action` places a primitive as inferred that an open detection of its type
+    /// needs (its type has no spare primitive): allowed, but it gives a detection up.
+    pub fn gives_up_a_detection(&self, problem: &Problem, action: &Action) -> bool {
+        action.target.is_none() && self.spare(problem, problem.prims[action.prim as usize].ty) == 0
+    }
+
     /// The tops an inferred primitive could usefully give a support: the bottom of a
     /// detection not placed yet (with `lowest_only`, of the lowest ones), less the height of
     /// some stack of the inferred primitives still to place. Empty when there are too many
@@ -225,12 +240,8 @@ impl State {
         out.clear();
         // The inferred primitives left: per type, the unplaced ones beyond its open detections.
         let mut spare = Vec::new();
-        for (ty, prims) in problem.prims_of_type.iter().enumerate() {
-            let unplaced = prims.iter().filter(|&&p| !self.is_placed(p)).count();
-            let open = (0..problem.targets.len())
-                .filter(|&t| problem.targets[t].ty == ty && self.claimed & (1 << t) == 0)
-                .count();
-            spare.extend(std::iter::repeat_n(problem.types[ty].size.z, unplaced.saturating_sub(open)));
+        for ty in 0..problem.types.len() {
+            spare.extend(std::iter::repeat_n(problem.types[ty].size.z, self.spare(problem, ty)));
         }
         let bottoms = problem
             .targets

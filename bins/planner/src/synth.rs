@@ -18,7 +18,9 @@ use crate::positions::{Goal, Rigour, place_towards};
 use crate::problem::Problem;
 use crate::settings::Settings;
 use crate::stability::{self, Stability};
-use crate::strips::{Item, Rules, State, SupportKind};
+use copycell_geometry::Axis;
+
+use crate::strips::{Action, Item, Rules, State, Support, SupportKind};
 
 /// Where the target structures stand, and where the layout lies (world frame, m).
 pub const STRUCTURE_CENTER: Vector2<f64> = Vector2::new(0.5, 0.25);
@@ -70,6 +72,8 @@ pub struct TruthPrim {
     pub type_name: Name,
     pub rotated: bool,
     pub center: Vector3<f64>,
+    /// What it was put on, as indices into [`Truth::prims`] (built before it).
+    pub support: Support,
 }
 
 /// A target structure as built, in build order.
@@ -122,9 +126,9 @@ impl<'a> Blueprint<'a> {
         self.library.get(type_name).map_or(Vector3::repeat(0.01), |t| t.size)
     }
 
-    fn push(&mut self, type_name: &str, rotated: bool, center: Vector3<f64>) -> usize {
+    fn push(&mut self, type_name: &str, rotated: bool, center: Vector3<f64>, support: Support) -> usize {
         let type_name = Name::new(type_name).unwrap_or_else(|e| panic!("blueprint type {type_name}: {e}"));
-        self.truth.prims.push(TruthPrim { type_name, rotated, center });
+        self.truth.prims.push(TruthPrim { type_name, rotated, center, support });
         self.truth.prims.len() - 1
     }
 
@@ -137,21 +141,25 @@ impl<'a> Blueprint<'a> {
     pub fn table(&mut self, type_name: &str, rotated: bool, xy: [f64; 2]) -> usize {
         let h = self.size(type_name).z / 2.0;
         let c = STRUCTURE_CENTER + Vector2::from(xy);
-        self.push(type_name, rotated, Vector3::new(c.x, c.y, h))
+        self.push(type_name, rotated, Vector3::new(c.x, c.y, h), Support::Table)
     }
 
     /// On primitive `below`, offset by `dxy` from its centre.
     pub fn on(&mut self, type_name: &str, rotated: bool, below: usize, dxy: [f64; 2]) -> usize {
         let z = self.top(below) + self.size(type_name).z / 2.0;
         let c = self.truth.prims[below].center.xy() + Vector2::from(dxy);
-        self.push(type_name, rotated, Vector3::new(c.x, c.y, z))
+        self.push(type_name, rotated, Vector3::new(c.x, c.y, z), Support::On(below as u8))
     }
 
     /// Bridging primitives `a` and `b` (equal tops), centred between them.
     pub fn across(&mut self, type_name: &str, rotated: bool, a: usize, b: usize) -> usize {
         let z = self.top(a) + self.size(type_name).z / 2.0;
-        let c = (self.truth.prims[a].center.xy() + self.truth.prims[b].center.xy()) / 2.0;
-        self.push(type_name, rotated, Vector3::new(c.x, c.y, z))
+        let (ca, cb) = (self.truth.prims[a].center.xy(), self.truth.prims[b].center.xy());
+        let c = (ca + cb) / 2.0;
+        let d = cb - ca;
+        let (axis, forward) = if d.x.abs() >= d.y.abs() { (Axis::X, d.x > 0.0) } else { (Axis::Y, d.y > 0.0) };
+        let (low, high) = if forward { (a as u8, b as u8) } else { (b as u8, a as u8) };
+        self.push(type_name, rotated, Vector3::new(c.x, c.y, z), Support::Along { axis, low, high })
     }
 }
 
@@ -430,6 +438,12 @@ pub fn random_truth(library: &Library, n: usize, rng: &mut SmallRng, settings: &
         if stands != Stability::Stands {
             continue;
         }
+        // The truth lists primitives in build order: supports become indices into that list.
+        let mut built_as = [0u8; crate::problem::MAX_PRIMITIVES];
+        for (k, a) in state.steps.iter().enumerate() {
+            built_as[a.prim as usize] = k as u8;
+        }
+        let renumber = |b: u8| built_as[b as usize];
         let prims = state
             .steps
             .iter()
@@ -437,11 +451,35 @@ pub fn random_truth(library: &Library, n: usize, rng: &mut SmallRng, settings: &
                 type_name: problem.types[problem.prims[a.prim as usize].ty].name,
                 rotated: a.rotated,
                 center: placement.centers[a.prim as usize],
+                support: match a.support {
+                    Support::Table => Support::Table,
+                    Support::On(b) => Support::On(renumber(b)),
+                    Support::Along { axis, low, high } => {
+                        Support::Along { axis, low: renumber(low), high: renumber(high) }
+                    }
+                },
             })
             .collect();
         return Some(Truth { prims });
     }
     None
+}
+
+/// The truth's own build, as the planner's operators: layout primitive `i` is truth
+/// primitive `i` (see [`layout_for`]), and a primitive seen upright matches its detection.
+/// The yardstick of the benchmark: the planner's rules should admit the truth.
+pub fn truth_build(synth: &Synthesized, problem: &Problem) -> State {
+    let mut state = State::new();
+    for (i, p) in synth.truth.prims.iter().enumerate() {
+        let target = synth
+            .sources
+            .iter()
+            .position(|s| *s == Source::Seen(i))
+            .and_then(|k| problem.targets.iter().position(|t| t.index == k))
+            .map(|t| t as u8);
+        state.apply(problem, Action { prim: i as u8, target, rotated: p.rotated, support: p.support });
+    }
+    state
 }
 
 /// A seeded generator for the synthesiser.

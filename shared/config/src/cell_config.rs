@@ -306,6 +306,17 @@ pub struct MotionSection {
     pub speed_scale: f64,
     /// Fixed things in the cell the arm must not touch (camera stands, fixtures).
     pub obstacles: Vec<ObstacleConfig>,
+    /// A path is done when the robot reports it done and every joint is this close to its
+    /// last knot (rad).
+    pub goal_tolerance_rad: f64,
+    /// A command not done within its expected time plus this stops the arm (s).
+    pub command_timeout_margin_s: f64,
+    /// A gripper move is expected to take this long (s).
+    pub gripper_time_s: f64,
+    /// The fingers press with at most this force (N).
+    pub gripper_force_n: f64,
+    /// No robot state for this long while a command runs stops the build (s).
+    pub state_timeout_s: f64,
 }
 
 /// A fixed box in the cell.
@@ -329,6 +340,11 @@ impl Default for MotionSection {
             workspace_max_m: [0.9, 0.9, 0.9],
             speed_scale: 1.0,
             obstacles: Vec::new(),
+            goal_tolerance_rad: 0.01,
+            command_timeout_margin_s: 2.0,
+            gripper_time_s: 1.5,
+            gripper_force_n: 20.0,
+            state_timeout_s: 0.5,
         }
     }
 }
@@ -343,6 +359,11 @@ impl MotionSection {
         }
         positive("motion.tcp_offset_m", self.tcp_offset_m)?;
         positive("motion.approach_height_m", self.approach_height_m)?;
+        positive("motion.goal_tolerance_rad", self.goal_tolerance_rad)?;
+        positive("motion.command_timeout_margin_s", self.command_timeout_margin_s)?;
+        positive("motion.gripper_time_s", self.gripper_time_s)?;
+        positive("motion.gripper_force_n", self.gripper_force_n)?;
+        positive("motion.state_timeout_s", self.state_timeout_s)?;
         for i in 0..3 {
             let (lo, hi) = (self.workspace_min_m[i], self.workspace_max_m[i]);
             finite(&format!("motion.workspace_min_m[{i}]"), lo)?;
@@ -414,10 +435,23 @@ pub struct PlannerSection {
     pub gripper_clearance: bool,
     /// With `gripper_clearance`, keep the palm above the fingers (`[gripper] palm_m`) clear too.
     pub palm_clearance: bool,
+    /// With `gripper_clearance`, the hand and the primitive it holds come straight down onto
+    /// each place from this high: that column stays clear of what is built before (m; 0 checks
+    /// the hand at the place only). Motion's `approach_height_m` may not exceed it.
+    pub descent_clearance_m: f64,
     /// An estimate whose roll or pitch exceeds this is an outlier (degrees).
     pub max_tilt_deg: f64,
     /// Once a valid plan exists, stop after this many rollouts without improvement (0: never).
     pub patience_rollouts: u64,
+    /// Negative evidence, when the scene has a camera: an inferred primitive the camera would
+    /// see more of than this fraction (of its projected area) contradicts the image, as it
+    /// would have been detected. Among plans matching as many detections, fewer contradictions
+    /// win, and a plan with one does not stop the search. 1 turns it off.
+    pub inferred_visible_max: f64,
+    /// Positive evidence: a matched primitive the camera would see less than this fraction of
+    /// in the plan (something the plan puts in front hides it) contradicts the image too, as
+    /// it was seen. 0 turns it off.
+    pub detected_visible_min: f64,
 }
 
 impl Default for PlannerSection {
@@ -435,8 +469,11 @@ impl Default for PlannerSection {
             check_prefixes: true,
             gripper_clearance: true,
             palm_clearance: true,
+            descent_clearance_m: 0.08,
             max_tilt_deg: 10.0,
-            patience_rollouts: 4000,
+            patience_rollouts: 5000,
+            inferred_visible_max: 0.5,
+            detected_visible_min: 0.2,
         }
     }
 }
@@ -596,6 +633,28 @@ impl CellConfig {
         non_negative("planner.stability_margin_m", pl.stability_margin_m)?;
         positive("planner.min_contact_m", pl.min_contact_m)?;
         non_negative("planner.friction", pl.friction)?;
+        non_negative("planner.descent_clearance_m", pl.descent_clearance_m)?;
+        if pl.gripper_clearance && self.motion.approach_height_m > pl.descent_clearance_m + 1e-9 {
+            return Err(InputError::field(
+                "motion.approach_height_m",
+                format!(
+                    "{} is above planner.descent_clearance_m ({}): the planner keeps only that much clear above each place",
+                    self.motion.approach_height_m, pl.descent_clearance_m
+                ),
+            ));
+        }
+        if !(pl.inferred_visible_max.is_finite() && pl.inferred_visible_max > 0.0 && pl.inferred_visible_max <= 1.0) {
+            return Err(InputError::field(
+                "planner.inferred_visible_max",
+                format!("{} must lie in (0, 1]", pl.inferred_visible_max),
+            ));
+        }
+        if !(pl.detected_visible_min.is_finite() && (0.0..1.0).contains(&pl.detected_visible_min)) {
+            return Err(InputError::field(
+                "planner.detected_visible_min",
+                format!("{} must lie in [0, 1)", pl.detected_visible_min),
+            ));
+        }
         if !(pl.max_tilt_deg.is_finite() && (0.0..=90.0).contains(&pl.max_tilt_deg)) {
             return Err(InputError::field("planner.max_tilt_deg", format!("{} must lie in [0, 90]", pl.max_tilt_deg)));
         }
