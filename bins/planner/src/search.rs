@@ -35,6 +35,9 @@ use crate::strips::{Action, Item, Rules, State, SupportKind};
 
 const UCT_C: f64 = std::f64::consts::SQRT_2;
 
+/// Hidden supports within this of the best fit to a wanted top are equally good (m).
+const NEAR_MISS_M: f64 = 0.002;
+
 /// A complete, physically valid candidate.
 #[derive(Clone, Debug)]
 pub struct Candidate {
@@ -205,6 +208,13 @@ impl Run<'_> {
                 if nodes[node].untried.is_none() {
                     let mut actions = Vec::new();
                     state.actions(self.problem, &self.rules, &mut actions);
+                    // Guided, the tree gives a detection up (infers a primitive an open
+                    // detection needs) only where nothing else can move, as rollouts do.
+                    if self.settings.planner.guided
+                        && actions.iter().any(|a| !state.gives_up_a_detection(self.problem, a))
+                    {
+                        actions.retain(|a| !state.gives_up_a_detection(self.problem, a));
+                    }
                     nodes[node].untried = Some(actions);
                 }
                 let untried = nodes[node].untried.as_mut().map_or(0, |u| u.len());
@@ -306,6 +316,14 @@ impl Run<'_> {
                             wanted.iter().any(|w| (w - top).abs() <= self.rules.epsilon)
                         }));
                     }
+                    // The supports that give a wanted top most nearly: within the match
+                    // tolerance, a centimetre of error carries up into all that stands on it.
+                    let miss = |a: &Action| {
+                        let top = state.top_after(problem, a);
+                        wanted.iter().map(|w| (w - top).abs()).fold(f64::INFINITY, f64::min)
+                    };
+                    let best = useful.iter().map(miss).fold(f64::INFINITY, f64::min);
+                    useful.retain(|a| miss(a) <= best + NEAR_MISS_M);
                     if !useful.is_empty() {
                         break;
                     }

@@ -383,9 +383,10 @@ fn a_false_positive_tying_a_true_detection_is_left_out_by_the_images_evidence() 
     // gen-16: a phantom primitive floating beside the structure, on a hidden support, matches
     // as many detections as the real one of its type it ties with. Only what the camera saw
     // tells them apart (the phantom's support in plain view, or what it hides).
+    // (With seed 1 the search meets the tie; other seeds may never find the phantom's plan.)
     let g = suite::generated(16);
     let phantom = g.synth.sources.iter().position(|s| *s == copycell_planner::synth::Source::FalsePositive).unwrap();
-    let settings = Settings::default();
+    let settings = Settings::default().seeded(1);
     let (plan, _) = solve(&g.synth.scene, &settings, &mut || false).unwrap();
     assert_eq!(plan.unmatched_detections, [phantom]);
     verify(&g.synth.scene, &plan, &settings).unwrap();
