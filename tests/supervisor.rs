@@ -181,11 +181,14 @@ fn operator_commands_get_plain_answers() {
     let (out, text) = wait_for(TIMEOUT, "perception answering", || {
         let out = cell.command("copycell").arg("pause").arg("--config").arg(&cell.config_path).output().unwrap();
         let text = String::from_utf8_lossy(&out.stdout).into_owned();
-        (text.contains("perception: not handled") && text.contains("planner: not handled")).then_some((out, text))
+        (text.contains("perception: not handled")
+            && text.contains("planner: not handled")
+            && text.contains("motion: refused"))
+        .then_some((out, text))
     });
     assert!(text.contains("perception: not handled: perception ingests scenes and has no build to pause"), "{text}");
     assert!(text.contains("planner: not handled: the planner plans scenes and has no build to pause"), "{text}");
-    assert!(text.contains("motion: not running (not built yet"), "{text}");
+    assert!(text.contains("motion: refused: no build is running"), "{text}");
     assert_eq!(out.status.code(), Some(1), "nobody paused anything: {text}");
 
     // A second supervisor of the same instance refuses to start a second cell.

@@ -206,3 +206,48 @@ pub fn cpu_ticks(pid: u32) -> Option<u64> {
     // After the name: state is field 3, utime 14 and stime 15 (1-based in proc(5)).
     Some(fields.get(11)?.parse::<u64>().ok()? + fields.get(12)?.parse::<u64>().ok()?)
 }
+
+/// A scripted robot for tests of the executive: it carries out each command at once (a
+/// path puts the arm at its last knot, a gripper move closing on a width below the current
+/// one holds) and reports it done. Not a simulation: `mock-robot` is the cell's.
+pub struct ScriptedRobot {
+    pub state: copycell_model::RobotState,
+}
+
+impl ScriptedRobot {
+    /// Idle at `q`, normal, program running, gripper open and empty.
+    pub fn at(q: copycell_model::JointVector) -> ScriptedRobot {
+        use copycell_model::{CommandState, GripperState, Pose, RobotMode, RobotState, SafetyMode};
+        ScriptedRobot {
+            state: RobotState {
+                q,
+                qd: Default::default(),
+                tcp: Pose::identity(),
+                gripper: GripperState { width_m: 0.085, holding: false },
+                robot_mode: RobotMode::Running,
+                safety_mode: SafetyMode::Normal,
+                program_running: true,
+                last_command: None,
+                command_state: CommandState::None,
+            },
+        }
+    }
+
+    pub fn execute(&mut self, command: &copycell_model::RobotCommand) {
+        use copycell_model::{CommandKind, CommandState};
+        match &command.kind {
+            CommandKind::JointPath(path) => {
+                if let Some(last) = path.knots().last() {
+                    self.state.q = last.q;
+                }
+            }
+            CommandKind::Gripper { width_m, .. } => {
+                self.state.gripper.holding = *width_m < self.state.gripper.width_m;
+                self.state.gripper.width_m = *width_m;
+            }
+            CommandKind::Stop | CommandKind::Hold => {}
+        }
+        self.state.last_command = Some(command.id);
+        self.state.command_state = CommandState::Done;
+    }
+}

@@ -14,7 +14,7 @@ use copycell_model::{ContentId, ControlCommand};
 use copycell_process::{default_config_path, exit, init_logging};
 use copycell_supervisor::once::{Finish, LastStage, OnceWatch};
 use copycell_supervisor::operator;
-use copycell_supervisor::process_spec::{binary_dir, cell_processes};
+use copycell_supervisor::process_spec::{binary_dir, cell_processes, runnable};
 use copycell_supervisor::restart_policy::RestartPolicy;
 use copycell_supervisor::scene_input::{self, SceneInputError};
 use copycell_supervisor::supervisor::{Event, LaunchSettings, Supervisor};
@@ -229,17 +229,19 @@ fn up(args: UpArgs) -> ExitCode {
         echo: !args.quiet,
         env,
     };
-    let mut sup = Supervisor::new(
-        cell_processes(config.robot.backend),
-        &bin_dir,
-        RestartPolicy::from_config(&config.restart),
-        launch,
-    );
+    let specs = runnable(cell_processes(config.robot.backend), &bin_dir);
+    let motion_dry_run = specs.iter().any(|s| s.name == "motion" && s.args.contains(&"--dry-run"));
+    let mut sup = Supervisor::new(specs, &bin_dir, RestartPolicy::from_config(&config.restart), launch);
     for (name, why) in sup.not_built() {
         say(&format!("{name}: {why}"));
     }
-    let last_stage = if sup.is_built("motion") {
+    let last_stage = if sup.is_built("motion") && !motion_dry_run {
         LastStage::Build
+    } else if sup.is_built("motion") {
+        say(
+            "motion: no robot side is built yet (issue 5), so it runs --dry-run: it plans and checks every motion and commands nothing",
+        );
+        LastStage::Check
     } else if sup.is_built("planner") {
         LastStage::Plan
     } else {

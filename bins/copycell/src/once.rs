@@ -14,7 +14,10 @@ pub enum LastStage {
     Scene,
     /// The planner exists but not motion: done when the plan for the scene arrives.
     Plan,
-    /// Motion exists: done when the build finishes.
+    /// Motion exists but no robot side: motion runs `--dry-run`, and the run is done when it
+    /// has planned and checked every motion of the plan.
+    Check,
+    /// Motion and a robot side exist: done when the build finishes.
     Build,
 }
 
@@ -82,10 +85,17 @@ impl OnceWatch {
     }
 
     pub fn on_execution(&mut self, e: &Execution) -> Option<Finish> {
-        if self.last != LastStage::Build || Some(e.plan_id) != self.plan_id {
+        if !matches!(self.last, LastStage::Build | LastStage::Check) || Some(e.plan_id) != self.plan_id {
             return None;
         }
         match e.outcome {
+            Outcome::BuildDone if self.last == LastStage::Check => Some(Finish {
+                code: exit::OK,
+                message: format!(
+                    "planned scene {} in {} steps ({}), and motion {}; the robot side is not built yet, so this is as far as the cell goes",
+                    self.scene_id, e.step_count, e.plan_id, e.detail
+                ),
+            }),
             Outcome::BuildDone => {
                 Some(Finish { code: exit::OK, message: format!("built plan {} ({} steps)", e.plan_id, e.step_count) })
             }

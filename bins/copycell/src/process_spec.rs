@@ -17,12 +17,14 @@ pub struct ProcessSpec {
     pub binary: &'static str,
     /// The issue that brings the process, for the "not built yet" message.
     pub arrives_with: &'static str,
+    /// Arguments after `run --config <cell.toml>`.
+    pub args: Vec<&'static str>,
 }
 
 /// The processes of a cell with `backend`, in start order (stopped in reverse, so the
 /// robot side goes last and the executive can still stop the arm).
 pub fn cell_processes(backend: Backend) -> Vec<ProcessSpec> {
-    let p = |name, binary, arrives_with| ProcessSpec { name, binary, arrives_with };
+    let p = |name, binary, arrives_with| ProcessSpec { name, binary, arrives_with, args: Vec::new() };
     let mut specs = vec![
         p("perception", "perception", "issue 2"),
         p("planner", "planner", "issue 3"),
@@ -42,6 +44,19 @@ pub fn cell_processes(backend: Backend) -> Vec<ProcessSpec> {
 /// The folder holding the cell's binaries: the one of the running executable.
 pub fn binary_dir() -> PathBuf {
     std::env::current_exe().ok().and_then(|p| p.parent().map(Path::to_path_buf)).unwrap_or_else(|| PathBuf::from("."))
+}
+
+/// The cell's processes as they can run from the binaries in `dir`: without a robot side
+/// built, motion runs `--dry-run` (it plans and checks every motion, and commands nothing).
+pub fn runnable(mut specs: Vec<ProcessSpec>, dir: &Path) -> Vec<ProcessSpec> {
+    let robot_side = |s: &ProcessSpec| matches!(s.name, "mock-robot" | "ur-bridge" | "mock-ur");
+    let robot_built = specs.iter().filter(|s| robot_side(s)).all(|s| find_binary(dir, s).is_some());
+    if !robot_built {
+        for s in specs.iter_mut().filter(|s| s.name == "motion") {
+            s.args.push("--dry-run");
+        }
+    }
+    specs
 }
 
 /// The binary of `spec` in `dir`, if it has been built.

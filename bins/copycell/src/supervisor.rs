@@ -239,6 +239,7 @@ impl Supervisor {
         cmd.arg("run")
             .arg("--config")
             .arg(&launch.config_path)
+            .args(&p.spec.args)
             .env(copycell_config::PREFIX_ENV, &launch.prefix)
             .envs(launch.env.iter().map(|(k, v)| (k, v)))
             .stdin(Stdio::null())

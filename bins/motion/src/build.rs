@@ -83,9 +83,21 @@ pub enum Motion {
     Gripper { phase: Phase, close: bool, width: f64 },
 }
 
+impl Motion {
+    pub fn phase(&self) -> Phase {
+        match self {
+            Motion::Path { phase, .. } | Motion::Gripper { phase, .. } => *phase,
+        }
+    }
+}
+
 #[derive(Clone, Debug, PartialEq)]
 pub struct StepMotions {
+    /// Its index in the plan.
+    pub step: usize,
     pub object: Name,
+    /// In phase order; a resumed step holds only the phases left (the first, after a fresh
+    /// start away from home, is the way home, counted as approach-pick).
     pub motions: Vec<Motion>,
 }
 
@@ -171,14 +183,18 @@ impl Cell {
             &self.limits.position_min,
             &self.limits.position_max,
         );
-        let mut why = String::from("out of reach");
-        for q in candidates {
-            match self.why_not_free(&q, obstacles, held) {
-                Ok(()) => return Ok(q),
-                Err(r) => why = r,
+        if candidates.is_empty() {
+            return Err("out of reach".into());
+        }
+        let mut why = Vec::new();
+        for q in &candidates {
+            match self.why_not_free(q, obstacles, held) {
+                Ok(()) => return Ok(*q),
+                Err(r) if !why.contains(&r) => why.push(r),
+                Err(_) => {}
             }
         }
-        Err(why)
+        Err(format!("none of the {} arm configurations is free: {}", candidates.len(), why.join("; ")))
     }
 
     fn timed(&self, phase: Phase, waypoints: Vec<Joints>) -> Result<Motion, String> {
@@ -187,8 +203,47 @@ impl Cell {
     }
 }
 
-/// Plans every motion of `plan` (for `scene`), the arm starting at `start`.
+/// Where the motions to plan begin: the next phase of a build (from the journal), or only the
+/// way home once every step is done.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum From {
+    Phase { step: usize, phase: Phase },
+    Home,
+}
+
+impl From {
+    pub const START: From = From::Phase { step: 0, phase: Phase::ApproachPick };
+}
+
+impl std::fmt::Display for From {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            From::Phase { step, phase } => write!(f, "step {} {}", step + 1, phase.name()),
+            From::Home => f.write_str("the way home"),
+        }
+    }
+}
+
+/// Plans every motion of `plan` (for `scene`), the arm starting at `start`: to the home pose
+/// first if it is not there, then every step, then home again.
 pub fn plan_build(cell: &Cell, scene: &Scene, plan: &Plan, start: &Joints) -> Result<BuildMotions, BuildError> {
+    plan_rest(cell, scene, plan, start, From::START)
+}
+
+/// The arm counts as at home within this (rad, per joint).
+const AT_HOME_RAD: f64 = 1e-3;
+
+/// Plans the motions of `plan` left from `from`, the arm at `start` (where it actually is:
+/// a resumed phase is planned again from there, whatever it had done of it). Every step is
+/// planned and checked before the first motion is returned. A fresh build (`From::START`)
+/// goes home first.
+pub fn plan_rest(
+    cell: &Cell,
+    scene: &Scene,
+    plan: &Plan,
+    start: &Joints,
+    from: From,
+) -> Result<BuildMotions, BuildError> {
     let plan_seed = plan.id().0;
     let size_of = |i: usize| {
         let step = &plan.steps[i];
@@ -203,12 +258,42 @@ pub fn plan_build(cell: &Cell, scene: &Scene, plan: &Plan, start: &Joints) -> Re
     for (i, step) in plan.steps.iter().enumerate() {
         target.push(solid(&format!("target {}", step.object), *step.place.isometry(), &size_of(i)?));
     }
+    let placed_box = |k: usize| -> Result<Obstacle, BuildError> {
+        let s = &plan.steps[k];
+        Ok(solid(
+            &format!("placed {}", s.object),
+            Translation3::from(cell.build_offset) * s.place.isometry(),
+            &size_of(k)?,
+        ))
+    };
     let mut current = *start;
+    // A fresh build starts at home.
+    let mut first = None;
+    if from == From::START && (current - cell.home).amax() > AT_HOME_RAD {
+        let mut world = cell.fixed.clone();
+        world.extend(target.iter().cloned());
+        for (k, s) in plan.steps.iter().enumerate() {
+            world.push(solid(&format!("{} on the table", s.object), *s.pick.isometry(), &size_of(k)?));
+        }
+        let mut free = |q: &Joints| cell.why_not_free(q, &world, None).is_ok();
+        let path =
+            rrt_plan(&current, &cell.home, &cell.limits, &cell.rrt, seed(plan_seed, 0, Phase::Retreat), &mut free)
+                .map_err(|e| BuildError::Home(format!("from the start: {e}")))?;
+        first = Some(cell.timed(Phase::ApproachPick, path).map_err(BuildError::Home)?);
+        current = cell.home;
+    }
+    let (first_step, first_phase) = match from {
+        From::Phase { step, phase } => (step, phase),
+        From::Home => (plan.steps.len(), Phase::ApproachPick),
+    };
     let mut steps = Vec::new();
-    for (i, step) in plan.steps.iter().enumerate() {
+    for (i, step) in plan.steps.iter().enumerate().skip(first_step) {
         let size = size_of(i)?;
         let object = step.object;
         let fail = |phase: Phase, reason: String| BuildError::Phase { step: i, object, phase, reason };
+        // The phases of this step still to do.
+        let skip = if i == first_step { first_phase } else { Phase::ApproachPick };
+        let wanted = |phase: Phase| phase >= skip;
         let grasp = Grasp::of(&cell.gripper, &size, false).map_err(|e| BuildError::Step {
             step: i,
             object,
@@ -231,19 +316,7 @@ pub fn plan_build(cell: &Cell, scene: &Scene, plan: &Plan, start: &Joints) -> Re
                 size_of(i + 1 + k).map(|z| solid(&format!("{} on the table", s.object), *s.pick.isometry(), &z))
             })
             .collect::<Result<_, _>>()?;
-        let built: Vec<Obstacle> = plan.steps[..i]
-            .iter()
-            .enumerate()
-            .map(|(k, s)| {
-                size_of(k).map(|z| {
-                    solid(
-                        &format!("placed {}", s.object),
-                        Translation3::from(cell.build_offset) * s.place.isometry(),
-                        &z,
-                    )
-                })
-            })
-            .collect::<Result<_, _>>()?;
+        let built: Vec<Obstacle> = (0..i).map(placed_box).collect::<Result<_, _>>()?;
         let picked = solid(&format!("{object} on the table"), pick, &size);
         let world = |with_picked: bool| -> Vec<Obstacle> {
             let mut w = cell.fixed.clone();
@@ -255,7 +328,8 @@ pub fn plan_build(cell: &Cell, scene: &Scene, plan: &Plan, start: &Joints) -> Re
             }
             w
         };
-        // Of the two twins, the one whose pick and place turn the wrist least.
+        // Of the two twins, the one whose pick and place turn the wrist least. A step
+        // resumed after its grasp keeps the grasp it has: the twin nearest the wrist's turn.
         let mut best: Option<(f64, [Isometry3<f64>; 2], Isometry3<f64>)> = None;
         for twin in [1.0, -1.0] {
             let (pick_flange, place_flange) =
@@ -265,7 +339,11 @@ pub fn plan_build(cell: &Cell, scene: &Scene, plan: &Plan, start: &Joints) -> Re
             else {
                 continue;
             };
-            let turn = (qp[5] - current[5]).abs() + (ql[5] - qp[5]).abs();
+            let turn = if skip > Phase::Grasp {
+                (ql[5] - current[5]).abs()
+            } else {
+                (qp[5] - current[5]).abs() + (ql[5] - qp[5]).abs()
+            };
             // The held primitive in the flange frame, fixed from the grasp on.
             let held_in_flange = pick_flange.inverse() * pick;
             if best.as_ref().is_none_or(|b| turn < b.0) {
@@ -281,75 +359,100 @@ pub fn plan_build(cell: &Cell, scene: &Scene, plan: &Plan, start: &Joints) -> Re
         };
         let held = Held { name: object.to_string(), grasp: held_in_flange, half: size / 2.0 };
         let mut motions = Vec::new();
+        if i == first_step
+            && let Some(m) = first.take()
+        {
+            motions.push(m);
+        }
         let pick_world = world(true);
         let empty_world = world(false);
-        // approach-pick: a transfer to above the pick.
-        let above_pick = cell
-            .reach_free(&cell.raised(&pick_flange), &current, &pick_world, None)
-            .map_err(|r| fail(Phase::ApproachPick, format!("above the pick: {r}")))?;
-        let mut free = |q: &Joints| cell.why_not_free(q, &pick_world, None).is_ok();
-        let path = rrt_plan(
-            &current,
-            &above_pick,
-            &cell.limits,
-            &cell.rrt,
-            seed(plan_seed, i, Phase::ApproachPick),
-            &mut free,
-        )
-        .map_err(|e| fail(Phase::ApproachPick, e.to_string()))?;
-        motions.push(cell.timed(Phase::ApproachPick, path).map_err(|e| fail(Phase::ApproachPick, e))?);
-        // descend-pick: down around the primitive (it is not an obstacle to the open fingers).
-        let down = line(&cell.arm, &above_pick, &pick_flange, &cell.limits, &cell.line, &mut |q| {
-            cell.why_not_free(q, &empty_world, None)
-        })
-        .map_err(|e| fail(Phase::DescendPick, e.to_string()))?;
-        let at_pick = *down.last().unwrap_or(&above_pick);
-        motions.push(cell.timed(Phase::DescendPick, down).map_err(|e| fail(Phase::DescendPick, e))?);
-        motions.push(Motion::Gripper { phase: Phase::Grasp, close: true, width: grasp.width_m });
-        // lift: straight up, holding it.
-        let up = line(&cell.arm, &at_pick, &cell.raised(&pick_flange), &cell.limits, &cell.line, &mut |q| {
-            cell.why_not_free(q, &empty_world, Some(&held))
-        })
-        .map_err(|e| fail(Phase::Lift, e.to_string()))?;
-        let lifted = *up.last().unwrap_or(&at_pick);
-        motions.push(cell.timed(Phase::Lift, up).map_err(|e| fail(Phase::Lift, e))?);
-        // transfer: to above the place, holding it.
-        let above_place = cell
-            .reach_free(&cell.raised(&place_flange), &lifted, &empty_world, Some(&held))
-            .map_err(|r| fail(Phase::Transfer, format!("above the place: {r}")))?;
-        let mut free = |q: &Joints| cell.why_not_free(q, &empty_world, Some(&held)).is_ok();
-        let path =
-            rrt_plan(&lifted, &above_place, &cell.limits, &cell.rrt, seed(plan_seed, i, Phase::Transfer), &mut free)
-                .map_err(|e| fail(Phase::Transfer, e.to_string()))?;
-        motions.push(cell.timed(Phase::Transfer, path).map_err(|e| fail(Phase::Transfer, e))?);
-        // descend-place: down onto its support.
-        let down = line(&cell.arm, &above_place, &place_flange, &cell.limits, &cell.line, &mut |q| {
-            cell.why_not_free(q, &empty_world, Some(&held))
-        })
-        .map_err(|e| fail(Phase::DescendPlace, e.to_string()))?;
-        let at_place = *down.last().unwrap_or(&above_place);
-        motions.push(cell.timed(Phase::DescendPlace, down).map_err(|e| fail(Phase::DescendPlace, e))?);
-        motions.push(Motion::Gripper { phase: Phase::Release, close: false, width: grasp.opening_m });
-        // retreat: straight up, the primitive now part of what is built.
         let mut after = empty_world.clone();
         after.push(solid(&format!("placed {object}"), place, &size));
-        let up = line(&cell.arm, &at_place, &cell.raised(&place_flange), &cell.limits, &cell.line, &mut |q| {
-            cell.why_not_free(q, &after, None)
-        })
-        .map_err(|e| fail(Phase::Retreat, e.to_string()))?;
-        current = *up.last().unwrap_or(&at_place);
-        motions.push(cell.timed(Phase::Retreat, up).map_err(|e| fail(Phase::Retreat, e))?);
-        steps.push(StepMotions { object, motions });
+        // approach-pick: a transfer to above the pick.
+        if wanted(Phase::ApproachPick) {
+            let above_pick = cell
+                .reach_free(&cell.raised(&pick_flange), &current, &pick_world, None)
+                .map_err(|r| fail(Phase::ApproachPick, format!("above the pick: {r}")))?;
+            let mut free = |q: &Joints| cell.why_not_free(q, &pick_world, None).is_ok();
+            let path = rrt_plan(
+                &current,
+                &above_pick,
+                &cell.limits,
+                &cell.rrt,
+                seed(plan_seed, i, Phase::ApproachPick),
+                &mut free,
+            )
+            .map_err(|e| fail(Phase::ApproachPick, e.to_string()))?;
+            current = above_pick;
+            motions.push(cell.timed(Phase::ApproachPick, path).map_err(|e| fail(Phase::ApproachPick, e))?);
+        }
+        // descend-pick: down around the primitive (it is not an obstacle to the open fingers).
+        if wanted(Phase::DescendPick) {
+            let down = line(&cell.arm, &current, &pick_flange, &cell.limits, &cell.line, &mut |q| {
+                cell.why_not_free(q, &empty_world, None)
+            })
+            .map_err(|e| fail(Phase::DescendPick, e.to_string()))?;
+            current = *down.last().unwrap_or(&current);
+            motions.push(cell.timed(Phase::DescendPick, down).map_err(|e| fail(Phase::DescendPick, e))?);
+        }
+        if wanted(Phase::Grasp) {
+            motions.push(Motion::Gripper { phase: Phase::Grasp, close: true, width: grasp.width_m });
+        }
+        // lift: straight up, holding it.
+        if wanted(Phase::Lift) {
+            let up = line(&cell.arm, &current, &cell.raised(&pick_flange), &cell.limits, &cell.line, &mut |q| {
+                cell.why_not_free(q, &empty_world, Some(&held))
+            })
+            .map_err(|e| fail(Phase::Lift, e.to_string()))?;
+            current = *up.last().unwrap_or(&current);
+            motions.push(cell.timed(Phase::Lift, up).map_err(|e| fail(Phase::Lift, e))?);
+        }
+        // transfer: to above the place, holding it.
+        if wanted(Phase::Transfer) {
+            let above_place = cell
+                .reach_free(&cell.raised(&place_flange), &current, &empty_world, Some(&held))
+                .map_err(|r| fail(Phase::Transfer, format!("above the place: {r}")))?;
+            let mut free = |q: &Joints| cell.why_not_free(q, &empty_world, Some(&held)).is_ok();
+            let path = rrt_plan(
+                &current,
+                &above_place,
+                &cell.limits,
+                &cell.rrt,
+                seed(plan_seed, i, Phase::Transfer),
+                &mut free,
+            )
+            .map_err(|e| fail(Phase::Transfer, e.to_string()))?;
+            current = above_place;
+            motions.push(cell.timed(Phase::Transfer, path).map_err(|e| fail(Phase::Transfer, e))?);
+        }
+        // descend-place: down onto its support.
+        if wanted(Phase::DescendPlace) {
+            let down = line(&cell.arm, &current, &place_flange, &cell.limits, &cell.line, &mut |q| {
+                cell.why_not_free(q, &empty_world, Some(&held))
+            })
+            .map_err(|e| fail(Phase::DescendPlace, e.to_string()))?;
+            current = *down.last().unwrap_or(&current);
+            motions.push(cell.timed(Phase::DescendPlace, down).map_err(|e| fail(Phase::DescendPlace, e))?);
+        }
+        if wanted(Phase::Release) {
+            motions.push(Motion::Gripper { phase: Phase::Release, close: false, width: grasp.opening_m });
+        }
+        // retreat: straight up, the primitive now part of what is built.
+        if wanted(Phase::Retreat) {
+            let up = line(&cell.arm, &current, &cell.raised(&place_flange), &cell.limits, &cell.line, &mut |q| {
+                cell.why_not_free(q, &after, None)
+            })
+            .map_err(|e| fail(Phase::Retreat, e.to_string()))?;
+            current = *up.last().unwrap_or(&current);
+            motions.push(cell.timed(Phase::Retreat, up).map_err(|e| fail(Phase::Retreat, e))?);
+        }
+        steps.push(StepMotions { step: i, object, motions });
     }
     // Home, among everything built.
     let mut done = cell.fixed.clone();
     done.extend(target.iter().cloned());
-    for (k, s) in plan.steps.iter().enumerate() {
-        done.push(solid(
-            &format!("placed {}", s.object),
-            Translation3::from(cell.build_offset) * s.place.isometry(),
-            &size_of(k)?,
-        ));
+    for k in 0..plan.steps.len() {
+        done.push(placed_box(k)?);
     }
     let mut free = |q: &Joints| cell.why_not_free(q, &done, None).is_ok();
     let home = rrt_plan(

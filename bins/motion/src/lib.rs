@@ -11,16 +11,20 @@
 //! - [`cartesian`]: straight flange lines by IK at small steps, continuity checked, for the
 //!   vertical moves;
 //! - [`build`]: every motion of a plan (grasps, the eight phases of each step, the way home),
-//!   planned and checked before anything moves.
+//!   planned and checked before anything moves, or the rest of a build from where the arm is;
+//! - [`journal`]: each completed phase, on disk before the arm goes on;
+//! - [`executive`]: one build at a time, one command at a time, through faults, pauses,
+//!   cancels and restarts.
 //!
-//! The executive (commands, robot state, the journal, faults) arrives with
-//! the rest of issue 4, and with it the `motion` binary. Until then there is no binary, so
-//! the supervisor reports the process as not built instead of starting something that
-//! pretends to work.
+//! `main.rs` wires the executive to `cell/plan`, `cell/scene` (the library the plan's types
+//! come from), `cell/robot/state`, `cell/control`, `cell/robot/command` and
+//! `cell/execution`, and adds the `ik`, `fk` and `check` commands.
 
 pub mod build;
 pub mod cartesian;
 pub mod collision;
+pub mod executive;
+pub mod journal;
 pub mod kinematics_cli;
 pub mod limits;
 pub mod rrt;

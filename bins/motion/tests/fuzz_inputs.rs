@@ -1,6 +1,7 @@
 //! The robot's readers against random and mutated input: they may reject, never panic. The
 //! URDF reader gets random bytes and the shipped URDF cut short or with bytes replaced; the
-//! `motion ik` / `fk` argument parsers get random text. `fuzz/` runs the same for longer.
+//! `motion ik` / `fk` argument parsers get random text; the journal reader gets random bytes.
+//! `fuzz/` runs the same for longer.
 #![allow(clippy::unwrap_used)] // a test that cannot unwrap has failed
 
 use std::path::Path;
@@ -15,6 +16,20 @@ fn urdf() -> String {
 
 proptest! {
     #![proptest_config(ProptestConfig { cases: 256, ..ProptestConfig::default() })]
+
+    #[test]
+    fn a_journal_of_random_bytes_is_read_or_refused(bytes in proptest::collection::vec(any::<u8>(), 0..300)) {
+        let dir = std::env::temp_dir().join(format!("copycell-fuzz-journal-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("journal");
+        std::fs::write(&path, &bytes).unwrap();
+        if let Ok(j) = copycell_motion::journal::Journal::open(&path) {
+            for e in j.entries() {
+                let _ = j.progress(e.plan()).next(64);
+            }
+        }
+        let _ = std::fs::remove_file(&path);
+    }
 
     #[test]
     fn random_text_never_panics(text in ".{0,400}") {
