@@ -40,6 +40,9 @@ pub struct Tweaks {
     pub perception: Vec<String>,
     pub restart: Vec<String>,
     pub planner: Vec<String>,
+    /// `[robot]` lines; the test cell runs the mocks at 50× real time unless one sets
+    /// `time_scale`.
+    pub robot: Vec<String>,
 }
 
 pub struct TestCell {
@@ -85,6 +88,9 @@ term_grace_ms = 1000
 [planner]
 {planner}
 
+[robot]
+{robot}
+
 [motion]
 urdf = "{config}/ur5.urdf"
 
@@ -97,6 +103,11 @@ level = "info"
             perception = tweaks.perception.join("\n"),
             restart = tweaks.restart.join("\n"),
             planner = tweaks.planner.join("\n"),
+            robot = if tweaks.robot.iter().any(|l| l.trim_start().starts_with("time_scale")) {
+                tweaks.robot.join("\n")
+            } else {
+                [vec!["time_scale = 50.0".to_string()], tweaks.robot.clone()].concat().join("\n")
+            },
         );
         let config_path = dir.join("cell.toml");
         std::fs::write(&config_path, text).expect("cell.toml written");

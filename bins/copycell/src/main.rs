@@ -390,14 +390,7 @@ impl Pipeline {
         while let Some(m) = self.executions.receive()? {
             let Ok(e) = m.to_domain() else { continue };
             if e.outcome != copycell_model::Outcome::Started {
-                say(&format!(
-                    "step {}/{} {}: {:?} {}",
-                    e.step_index + 1,
-                    e.step_count,
-                    e.phase.name(),
-                    e.outcome,
-                    e.detail
-                ));
+                say(&e.to_string());
             }
             if let Some(f) = once.as_mut().and_then(|w| w.on_execution(&e)) {
                 return Ok(Some(f));

@@ -96,9 +96,13 @@ impl OnceWatch {
                     self.scene_id, e.step_count, e.plan_id, e.detail
                 ),
             }),
-            Outcome::BuildDone => {
-                Some(Finish { code: exit::OK, message: format!("built plan {} ({} steps)", e.plan_id, e.step_count) })
-            }
+            Outcome::BuildDone => Some(Finish {
+                code: exit::OK,
+                message: format!(
+                    "planned scene {} in {} steps ({}), and built it: {}",
+                    self.scene_id, e.step_count, e.plan_id, e.detail
+                ),
+            }),
             Outcome::Failed | Outcome::Rejected | Outcome::Cancelled => Some(Finish {
                 code: exit::FAILED,
                 message: format!(

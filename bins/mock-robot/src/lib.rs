@@ -1,5 +1,13 @@
-//! The `mock-robot` process of the cell (see `spec/cell.md`).
+//! The `mock-robot` process of the cell (see `spec/cell.md`): a drop-in for `ur-bridge` on
+//! the same channels, with no TCP. It follows joint paths within the configured limits,
+//! opens and closes the gripper, and simulates the primitives themselves.
 //!
-//! Not built yet: it arrives with issue 5. Until then this crate is an empty library and
-//! there is no `mock-robot` binary, so the supervisor reports the process as not built instead
-//! of starting something that pretends to work.
+//! - [`sim`]: the arm, the gripper, commands accepted or refused, injected faults;
+//! - [`world`]: the primitives, attached under a closed gripper, placed or dropped on
+//!   release, written to `var/<prefix>/state/mock-world.json` after every change.
+//!
+//! `main.rs` wires them to `cell/robot/command`, `cell/scene` (the layout the primitives
+//! start from), `cell/control` (`recover`, `stop`) and `cell/robot/state`.
+
+pub mod sim;
+pub mod world;

@@ -368,8 +368,11 @@ pub fn plan_rest(
         let empty_world = world(false);
         let mut after = empty_world.clone();
         after.push(solid(&format!("placed {object}"), place, &size));
-        // approach-pick: a transfer to above the pick.
+        // approach-pick: the fingers opened fully (the collision model's gripper; a release
+        // opens them only as far as the planner checked beside what is built), then a
+        // transfer to above the pick.
         if wanted(Phase::ApproachPick) {
+            motions.push(Motion::Gripper { phase: Phase::ApproachPick, close: false, width: cell.gripper.stroke_m });
             let above_pick = cell
                 .reach_free(&cell.raised(&pick_flange), &current, &pick_world, None)
                 .map_err(|r| fail(Phase::ApproachPick, format!("above the pick: {r}")))?;

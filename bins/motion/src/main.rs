@@ -206,15 +206,7 @@ struct Ports {
 impl Ports {
     fn send(&mut self, out: Outbox) {
         for e in out.progress {
-            tracing::info!(
-                "plan {} step {}/{} {}: {:?} {}",
-                e.plan_id,
-                e.step_index + 1,
-                e.step_count,
-                e.phase.name(),
-                e.outcome,
-                e.detail
-            );
+            tracing::info!("plan {} {e}", e.plan_id);
             if let Err(err) = self.progress.publish(|m: &mut ExecutionMsg| {
                 m.fill(&e);
                 Ok::<_, copycell_messages::MessageError>(())

@@ -26,13 +26,12 @@ fn the_plan_of_c_is_planned_whole_and_the_same_twice() {
     assert_eq!(build.steps.len(), plan.steps.len());
     let mut at = cell.home;
     for (i, step) in build.steps.iter().enumerate() {
-        let phases: Vec<Phase> = step
-            .motions
-            .iter()
-            .map(|m| match m {
-                Motion::Path { phase, .. } | Motion::Gripper { phase, .. } => *phase,
-            })
-            .collect();
+        let mut phases: Vec<Phase> = step.motions.iter().map(Motion::phase).collect();
+        assert!(
+            matches!(step.motions[0], Motion::Gripper { close: false, width, .. } if width == cell.gripper.stroke_m),
+            "step {i} starts with the fingers opened fully"
+        );
+        phases.dedup();
         assert_eq!(phases, Phase::ALL, "step {i}");
         for m in &step.motions {
             if let Motion::Path { waypoints, path, .. } = m {

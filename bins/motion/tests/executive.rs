@@ -183,7 +183,8 @@ fn a_restarted_executive_resumes_from_the_journal_without_repeating_a_release() 
     assert_eq!(out.progress.last().unwrap().step_index, 1);
     let run = drive(&mut exec, &mut f.robot, out, |e| e.outcome == Outcome::BuildDone);
     let grips = run.commands.iter().filter(|c| matches!(c.kind, CommandKind::Gripper { .. })).count();
-    assert_eq!(grips, 2 * (f.plan.steps.len() - 2), "steps 0 and 1 were grasped and released before the restart");
+    // An opening, a grasp and a release per step.
+    assert_eq!(grips, 3 * (f.plan.steps.len() - 2), "steps 0 and 1 were grasped and released before the restart");
     assert_eq!(phases(exec.journal(), &f.plan), all_phases(f.plan.steps.len() as u32), "each phase journalled once");
 }
 
@@ -236,11 +237,15 @@ fn a_protective_stop_pauses_the_build_until_the_robot_is_normal_and_the_operator
 
 #[test]
 fn a_command_not_done_in_time_or_a_silent_robot_stops_the_arm() {
-    let f = Fixture::new("late");
+    let mut f = Fixture::new("late");
     let mut exec = f.executive();
     let t0 = f.now;
-    let first = f.start(&mut exec).commands.remove(0);
-    let CommandKind::JointPath(path) = &first.kind else { panic!("a path first") };
+    // The fingers open first; then the approach path.
+    let opening = f.start(&mut exec).commands.remove(0);
+    assert!(matches!(opening.kind, CommandKind::Gripper { .. }));
+    f.robot.execute(&opening);
+    let first = f.report(&mut exec).commands.remove(0);
+    let CommandKind::JointPath(path) = &first.kind else { panic!("then a path") };
     let duration = Duration::from_secs_f64(path.duration());
     // The robot keeps reporting it executing, on time: nothing happens.
     let mut executing = f.robot.state.clone();
@@ -286,11 +291,11 @@ fn pause_finishes_the_current_motion_stop_stops_at_once_and_cancel_starts_the_pl
     let mut out = f.report(&mut exec);
     assert!(out.commands.is_empty());
     assert_eq!(exec.pause(), Some(&Pause::Operator));
-    assert!(out.progress.iter().any(|e| e.outcome == Outcome::Completed && e.phase == Phase::ApproachPick));
-    // Resume, then stop: a Stop command at once.
+    assert!(out.progress.iter().any(|e| e.outcome == Outcome::Paused));
+    // Resume: approach-pick again, from where the arm is. Then stop: a Stop command at once.
     exec.on_control(ControlCommand::Resume, now, &mut out).unwrap();
-    let next = out.commands.pop().unwrap();
-    assert!(matches!(next.kind, CommandKind::JointPath(_)));
+    assert_eq!(out.commands.len(), 1);
+    assert_eq!(out.progress.last().unwrap().phase, Phase::ApproachPick);
     let (outcome, _) = exec.on_control(ControlCommand::Stop, now, &mut out).unwrap();
     assert_eq!(outcome, ControlOutcome::Done);
     assert!(matches!(out.commands.last().unwrap().kind, CommandKind::Stop));
@@ -302,7 +307,8 @@ fn pause_finishes_the_current_motion_stop_stops_at_once_and_cancel_starts_the_pl
     assert!(out.progress.iter().any(|e| e.outcome == Outcome::Cancelled && e.plan_id == a.id()));
     assert!(exec.journal().entries().contains(&Entry::Ended { plan: a.id(), ending: Ending::Cancelled }));
     assert_eq!(exec.building(), Some(b.id()));
-    assert!(matches!(out.commands.last().unwrap().kind, CommandKind::JointPath(_)), "B's first motion");
+    assert!(!matches!(out.commands.last().unwrap().kind, CommandKind::Stop), "B's first motion");
+    assert_eq!(out.progress.last().unwrap().plan_id, b.id());
     assert_eq!(exec.on_control(ControlCommand::Recover, now, &mut out).unwrap().0, ControlOutcome::NotHandled);
 }
 

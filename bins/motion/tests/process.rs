@@ -132,16 +132,22 @@ fn builds_a_plan_answers_operators_and_resumes_after_a_kill_without_repeating_a_
     let phases = journal.phases_of(plan.id());
     let expected: Vec<(u32, Phase)> = (0..plan.steps.len() as u32).flat_map(|s| Phase::ALL.map(|p| (s, p))).collect();
     assert_eq!(phases, expected, "each phase journalled once, in order");
-    // Gripper moves alternate, a grasp (narrower than the fingers are) then a release.
-    let mut width = 0.085;
+    // Per step a grasp (narrower than the fingers are) and a release, none repeated. Opening
+    // the fingers fully, at the start of an approach, may be repeated: it moves nothing.
+    let stroke = cell.config.gripper.stroke_m;
+    let mut width = stroke;
     let closes: Vec<bool> = robot
         .seen
         .iter()
         .filter_map(|c| match c.kind {
-            CommandKind::Gripper { width_m, .. } => {
+            CommandKind::Gripper { width_m, .. } if width_m < stroke => {
                 let close = width_m < width;
                 width = width_m;
                 Some(close)
+            }
+            CommandKind::Gripper { width_m, .. } => {
+                width = width_m;
+                None
             }
             _ => None,
         })

@@ -86,6 +86,17 @@ pub struct Execution {
     pub detail: String,
 }
 
+impl std::fmt::Display for Execution {
+    /// `step 3/11 grasp: Completed`, with `: <detail>` when there is one.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "step {}/{} {}: {:?}", self.step_index + 1, self.step_count, self.phase.name(), self.outcome)?;
+        if !self.detail.is_empty() {
+            write!(f, ": {}", self.detail)?;
+        }
+        Ok(())
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

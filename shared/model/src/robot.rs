@@ -75,6 +75,32 @@ impl JointPath {
     pub fn duration(&self) -> f64 {
         self.knots.last().map(|k| k.t).unwrap_or(0.0)
     }
+
+    /// Position and velocity at `t` (s): the cubic Hermite through the knots on either side,
+    /// as the robot side interpolates; held at the ends outside the path.
+    pub fn sample(&self, t: f64) -> (JointVector, JointVector) {
+        let (first, last) = (self.knots[0], self.knots[self.knots.len() - 1]);
+        if t <= first.t {
+            return (first.q, first.qd);
+        }
+        if t >= last.t {
+            return (last.q, last.qd);
+        }
+        let i = self.knots.partition_point(|k| k.t <= t).clamp(1, self.knots.len() - 1);
+        let (a, b) = (self.knots[i - 1], self.knots[i]);
+        let h = b.t - a.t;
+        let s = (t - a.t) / h;
+        let (s2, s3) = (s * s, s * s * s);
+        let q = a.q * (2.0 * s3 - 3.0 * s2 + 1.0)
+            + a.qd * (h * (s3 - 2.0 * s2 + s))
+            + b.q * (-2.0 * s3 + 3.0 * s2)
+            + b.qd * (h * (s3 - s2));
+        let qd = a.q * ((6.0 * s2 - 6.0 * s) / h)
+            + a.qd * (3.0 * s2 - 4.0 * s + 1.0)
+            + b.q * ((-6.0 * s2 + 6.0 * s) / h)
+            + b.qd * (3.0 * s2 - 2.0 * s);
+        (q, qd)
+    }
 }
 
 /// A command's id, unique per sender epoch; the robot side acks by it.
@@ -232,6 +258,18 @@ mod tests {
         assert!(matches!(JointPath::new(vec![knot(-1.0)]), Err(JointPathError::NegativeStart { .. })));
         assert!(matches!(JointPath::new(vec![knot(f64::NAN)]), Err(JointPathError::NotFinite { .. })));
         assert_eq!(JointPath::new(vec![knot(0.0), knot(0.04)]).unwrap().duration(), 0.04);
+    }
+
+    #[test]
+    fn sampling_passes_through_the_knots_and_follows_a_straight_constant_speed_path() {
+        let k = |t: f64| Knot { t, q: JointVector::repeat(2.0 * t), qd: JointVector::repeat(2.0) };
+        let path = JointPath::new(vec![k(0.0), k(0.05), k(0.1)]).unwrap();
+        for t in [0.0, 0.01, 0.05, 0.073, 0.1] {
+            let (q, qd) = path.sample(t);
+            assert!((q[0] - 2.0 * t).abs() < 1e-12 && (qd[3] - 2.0).abs() < 1e-12, "t = {t}");
+        }
+        assert_eq!(path.sample(5.0).0, JointVector::repeat(0.2));
+        assert_eq!(path.sample(-1.0).0, JointVector::zeros());
     }
 
     #[test]

@@ -1,0 +1,183 @@
+//! `mock-robot run`: the cell's robot side without a robot. It reads commands on
+//! `cell/robot/command`, runs the simulation at `[robot] time_scale` times real time, and
+//! publishes `cell/robot/state` at 125 Hz.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::{Duration, Instant};
+
+use clap::{Parser, Subcommand};
+use copycell_config::CellConfig;
+use copycell_kinematics::{Arm, Joints};
+use copycell_messages::{Message, RobotCommandMsg, RobotStateMsg, SceneMsg};
+use copycell_mock_robot::sim::{Event, Faults, Limits, Settings, Sim};
+use copycell_mock_robot::world::World;
+use copycell_model::{ControlCommand, ControlOutcome};
+use copycell_process::{default_config_path, exit, init_logging, load_config};
+use copycell_transport::channels::{ROBOT_COMMAND, ROBOT_STATE, SCENE};
+use copycell_transport::waitset::{self, CallbackProgression};
+use copycell_transport::{CellNode, IceoryxConfig, SignalHandling, TransportError, iceoryx2_config};
+
+#[derive(Parser)]
+#[command(name = "mock-robot", about = "A simulated UR5, gripper and primitives on the cell's robot channels")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Run as the cell's robot side.
+    Run {
+        #[arg(long, default_value_os_t = default_config_path())]
+        config: PathBuf,
+        /// Run the clock this many times faster than real time (default: [robot] time_scale).
+        #[arg(long)]
+        time_scale: Option<f64>,
+        /// Inject a protective stop this many simulated seconds after the start.
+        #[arg(long)]
+        protective_stop_at: Option<f64>,
+    },
+}
+
+/// The state is published this often (real time): a CB3's rate.
+const STATE_PERIOD: Duration = Duration::from_millis(8);
+
+fn main() -> ExitCode {
+    let Command::Run { config, time_scale, protective_stop_at } = Cli::parse().command;
+    let config = match load_config(&config) {
+        Ok(c) => c,
+        Err(code) => return code,
+    };
+    init_logging("mock-robot", &config.log.level);
+    let scale = time_scale.unwrap_or(config.robot.time_scale);
+    if !(scale.is_finite() && scale > 0.0) {
+        eprintln!("error: --time-scale {scale} must be greater than 0");
+        return ExitCode::from(exit::BAD_INPUT);
+    }
+    let ice = match iceoryx2_config(&config) {
+        Ok(c) => c,
+        Err(e) => {
+            tracing::error!("{e}");
+            return ExitCode::from(exit::BAD_INPUT);
+        }
+    };
+    let world_file = config.state_dir().join("mock-world.json");
+    let world = World::load(&world_file).unwrap_or_default();
+    let mut sim = Sim::new(
+        Arm::of(config.robot.model),
+        settings(&config, Faults { protective_stop_at_s: protective_stop_at }),
+        Joints::from(config.motion.home_q_rad),
+        world,
+    );
+    tracing::info!(
+        "simulating a {:?} at {scale}× real time; the world is kept in {}",
+        config.robot.model,
+        world_file.display()
+    );
+    match serve(&mut sim, &ice, scale, &world_file) {
+        Ok(()) => ExitCode::from(exit::OK),
+        Err(e) => {
+            tracing::error!("{e}");
+            ExitCode::from(exit::FAILED)
+        }
+    }
+}
+
+fn settings(config: &CellConfig, faults: Faults) -> Settings {
+    let l = &config.robot.joint_limits;
+    Settings {
+        limits: Limits {
+            position_min: Joints::from(l.position_min_rad),
+            position_max: Joints::from(l.position_max_rad),
+            velocity: Joints::from(l.velocity_rad_s),
+            acceleration: Joints::from(l.acceleration_rad_s2),
+        },
+        tcp_offset_m: config.motion.tcp_offset_m,
+        stroke_m: config.gripper.stroke_m,
+        gripper_speed_m_s: 0.1,
+        faults,
+    }
+}
+
+fn serve(sim: &mut Sim, ice: &IceoryxConfig, scale: f64, world_file: &std::path::Path) -> Result<(), TransportError> {
+    let node = CellNode::new("mock-robot", ice, SignalHandling::Iceoryx2)?;
+    let commands = node.subscriber(&ROBOT_COMMAND)?;
+    let scenes = node.subscriber(&SCENE)?;
+    let mut states = node.publisher(&ROBOT_STATE)?;
+    let control = node.control_server()?;
+    let waitset = node.waitset()?;
+    let _command_guard = waitset.attach_notification(commands.listener())?;
+    let control_guard = waitset.attach_notification(control.listener())?;
+    let tick = waitset.attach_interval(STATE_PERIOD)?;
+    let mut last = Instant::now();
+    let mut failure = None;
+    let result = waitset.wait_and_process(|id| {
+        // Scenes on every wake-up: a late subscriber's history sample comes unannounced.
+        let mut changed = false;
+        while let Ok(Some(m)) = scenes.receive() {
+            match m.to_domain() {
+                Ok(scene) => {
+                    let before = sim.world.prims.len();
+                    sim.world.add_layout(&scene);
+                    changed |= sim.world.prims.len() != before;
+                }
+                Err(e) => tracing::error!("rejecting a {} message: {e}", SceneMsg::KIND),
+            }
+        }
+        loop {
+            match commands.receive() {
+                Ok(Some(m)) => match m.to_domain() {
+                    Ok(command) => sim.command(command),
+                    Err(e) => tracing::error!("rejecting a {} message: {e}", RobotCommandMsg::KIND),
+                },
+                Ok(None) => break,
+                Err(e) => {
+                    tracing::error!("{e}");
+                    break;
+                }
+            }
+        }
+        if id.has_event_from(&control_guard)
+            && let Err(e) = control.serve(|command| match command {
+                ControlCommand::Recover => match sim.recover() {
+                    Ok(done) => (ControlOutcome::Done, done),
+                    Err(why) => (ControlOutcome::Refused, why),
+                },
+                _ => (ControlOutcome::NotHandled, format!("the robot side acts on recover; {command} is motion's")),
+            })
+        {
+            tracing::error!("{e}");
+        }
+        let now = Instant::now();
+        for event in sim.advance(now.duration_since(last).as_secs_f64() * scale) {
+            match &event {
+                Event::Dropped(id) => tracing::warn!("`{id}` released with nothing under its centre of mass: dropped"),
+                Event::ClosedOnNothing => tracing::warn!("the gripper closed on nothing"),
+                Event::ProtectiveStop => tracing::warn!("injected protective stop"),
+                Event::Grasped(id) => tracing::info!("grasped `{id}`"),
+                Event::Placed(id) => tracing::info!("placed `{id}`"),
+            }
+            changed |= matches!(event, Event::Placed(_) | Event::Dropped(_) | Event::Grasped(_));
+        }
+        last = now;
+        if changed && let Err(e) = sim.world.save(world_file) {
+            tracing::error!("{}: cannot write the world: {e}", world_file.display());
+        }
+        if id.has_event_from(&tick) {
+            let state = sim.state();
+            if let Err(e) = states.publish(|m: &mut RobotStateMsg| {
+                m.fill(&state);
+                Ok::<_, copycell_messages::MessageError>(())
+            }) {
+                tracing::error!("{e}");
+            }
+            if let Err(e) = states.maintain() {
+                failure = Some(e);
+                return CallbackProgression::Stop;
+            }
+        }
+        CallbackProgression::Continue
+    })?;
+    waitset::finish(result, failure)
+}

@@ -1,0 +1,286 @@
+//! The simulated arm and gripper: commands accepted or rejected as a controller would, joint
+//! paths followed by the same cubic Hermite the robot side uses, the gripper moving at a set
+//! speed and attaching the primitive between its fingers, and injected faults. Time is the
+//! simulation's own (seconds), advanced by the caller, so tests and `--time-scale` run it
+//! faster than real time.
+
+use copycell_kinematics::{Arm, Joints};
+use copycell_model::{
+    CommandId, CommandKind, CommandState, GripperState, JointPath, Pose, RobotCommand, RobotMode, RobotState,
+    SafetyMode,
+};
+use nalgebra::{Isometry3, Translation3};
+
+use crate::world::{Released, World};
+
+/// Limits the mock enforces, as a controller would (it refuses a path beyond them).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Limits {
+    pub position_min: Joints,
+    pub position_max: Joints,
+    pub velocity: Joints,
+    pub acceleration: Joints,
+}
+
+/// Faults injected for tests.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Faults {
+    /// A protective stop at this simulated time (s).
+    pub protective_stop_at_s: Option<f64>,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct Settings {
+    pub limits: Limits,
+    /// From the flange to the point between the fingertips (m).
+    pub tcp_offset_m: f64,
+    /// The fingers' full opening (m).
+    pub stroke_m: f64,
+    /// How fast the fingers move (m/s).
+    pub gripper_speed_m_s: f64,
+    pub faults: Faults,
+}
+
+/// Something that happened to a primitive, for the log.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Event {
+    Grasped(String),
+    ClosedOnNothing,
+    Placed(String),
+    Dropped(String),
+    ProtectiveStop,
+}
+
+enum Active {
+    Path { path: JointPath, started: f64 },
+    Gripper { target: f64 },
+}
+
+pub struct Sim {
+    arm: Arm,
+    settings: Settings,
+    pub world: World,
+    q: Joints,
+    qd: Joints,
+    width: f64,
+    /// The held primitive and its pose in the flange frame.
+    holding: Option<(usize, Isometry3<f64>)>,
+    active: Option<(CommandId, Active)>,
+    last: Option<CommandId>,
+    command_state: CommandState,
+    safety: SafetyMode,
+    clock: f64,
+    stop_fired: bool,
+}
+
+impl Sim {
+    pub fn new(arm: Arm, settings: Settings, q: Joints, world: World) -> Sim {
+        let width = settings.stroke_m;
+        Sim {
+            arm,
+            settings,
+            world,
+            q,
+            qd: Joints::zeros(),
+            width,
+            holding: None,
+            active: None,
+            last: None,
+            command_state: CommandState::None,
+            safety: SafetyMode::Normal,
+            clock: 0.0,
+            stop_fired: false,
+        }
+    }
+
+    pub fn q(&self) -> Joints {
+        self.q
+    }
+
+    pub fn clock(&self) -> f64 {
+        self.clock
+    }
+
+    fn flange(&self) -> Isometry3<f64> {
+        self.arm.forward(&self.q)
+    }
+
+    /// Takes a command, or refuses it (state `Rejected`) without moving.
+    pub fn command(&mut self, command: RobotCommand) {
+        let id = command.id;
+        match command.kind {
+            CommandKind::Stop | CommandKind::Hold => {
+                if let Some((old, _)) = self.active.take() {
+                    tracing::info!("command {} ended by command {}", old.0, id.0);
+                }
+                self.qd = Joints::zeros();
+                self.finish(id, CommandState::Done);
+            }
+            _ if !self.safety.allows_motion() => {
+                tracing::warn!("refusing command {}: safety mode {:?}", id.0, self.safety);
+                self.finish(id, CommandState::Rejected);
+            }
+            _ if self.active.is_some() => {
+                tracing::warn!("refusing command {}: another command is running", id.0);
+                self.finish(id, CommandState::Rejected);
+            }
+            CommandKind::JointPath(path) => match self.check(&path) {
+                Ok(()) => self.begin(id, Active::Path { path, started: self.clock }),
+                Err(why) => {
+                    tracing::warn!("refusing command {}: {why}", id.0);
+                    self.finish(id, CommandState::Rejected);
+                }
+            },
+            CommandKind::Gripper { width_m, .. } => {
+                if !(width_m.is_finite() && (0.0..=self.settings.stroke_m).contains(&width_m)) {
+                    tracing::warn!("refusing command {}: gripper width {width_m} m is outside the stroke", id.0);
+                    self.finish(id, CommandState::Rejected);
+                } else {
+                    self.begin(id, Active::Gripper { target: width_m });
+                }
+            }
+        }
+    }
+
+    fn begin(&mut self, id: CommandId, active: Active) {
+        self.active = Some((id, active));
+        self.last = Some(id);
+        self.command_state = CommandState::Executing;
+    }
+
+    fn finish(&mut self, id: CommandId, state: CommandState) {
+        self.last = Some(id);
+        self.command_state = state;
+    }
+
+    /// Why a controller would refuse `path`: it must start where the arm is and stay within
+    /// the position, velocity and acceleration limits.
+    fn check(&self, path: &JointPath) -> Result<(), String> {
+        let l = &self.settings.limits;
+        let knots = path.knots();
+        let off = (knots[0].q - self.q).amax();
+        if off > 0.01 {
+            return Err(format!("the path starts {off:.4} rad from where the arm is"));
+        }
+        for (i, k) in knots.iter().enumerate() {
+            for j in 0..6 {
+                if k.q[j] < l.position_min[j] - 1e-9 || k.q[j] > l.position_max[j] + 1e-9 {
+                    return Err(format!("knot {i}: joint {j} at {:.4} rad is beyond its limits", k.q[j]));
+                }
+                if k.qd[j].abs() > l.velocity[j] * (1.0 + 1e-6) {
+                    return Err(format!("knot {i}: joint {j} at {:.4} rad/s is beyond its speed", k.qd[j]));
+                }
+            }
+            if i > 0 {
+                let h = k.t - knots[i - 1].t;
+                for j in 0..6 {
+                    let a = (k.qd[j] - knots[i - 1].qd[j]).abs() / h;
+                    if a > l.acceleration[j] * 1.05 {
+                        return Err(format!("knots {}–{i}: joint {j} accelerates at {a:.3} rad/s²", i - 1));
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Clears a protective stop (the operator's `recover`).
+    pub fn recover(&mut self) -> Result<String, String> {
+        match self.safety {
+            SafetyMode::ProtectiveStop => {
+                self.safety = SafetyMode::Normal;
+                Ok("protective stop cleared".into())
+            }
+            other => Err(format!("nothing to recover: safety mode {other:?}")),
+        }
+    }
+
+    /// Runs the simulation `dt` seconds on.
+    pub fn advance(&mut self, dt: f64) -> Vec<Event> {
+        let mut events = Vec::new();
+        self.clock += dt;
+        if let Some(at) = self.settings.faults.protective_stop_at_s
+            && !self.stop_fired
+            && self.clock >= at
+        {
+            self.stop_fired = true;
+            self.safety = SafetyMode::ProtectiveStop;
+            self.qd = Joints::zeros();
+            if let Some((id, _)) = self.active.take() {
+                self.finish(id, CommandState::Failed);
+            }
+            events.push(Event::ProtectiveStop);
+        }
+        match self.active.take() {
+            Some((id, Active::Path { path, started })) => {
+                let t = self.clock - started;
+                let (q, qd) = path.sample(t);
+                self.q = q;
+                if t >= path.duration() {
+                    self.qd = Joints::zeros();
+                    self.finish(id, CommandState::Done);
+                } else {
+                    self.qd = qd;
+                    self.active = Some((id, Active::Path { path, started }));
+                }
+            }
+            Some((id, Active::Gripper { target })) => {
+                let step = self.settings.gripper_speed_m_s * dt;
+                let closing = target < self.width;
+                // Closing on a held primitive stops at its width.
+                self.width = if closing { (self.width - step).max(target) } else { (self.width + step).min(target) };
+                if (self.width - target).abs() < 1e-12 {
+                    self.gripped(closing, &mut events);
+                    self.finish(id, CommandState::Done);
+                } else {
+                    self.active = Some((id, Active::Gripper { target }));
+                }
+            }
+            None => {}
+        }
+        if let Some((i, in_flange)) = self.holding {
+            let flange = self.flange();
+            self.world.carry(i, &flange, &in_flange);
+        }
+        events
+    }
+
+    /// The fingers reached their target: attach what is between them, or let go.
+    fn gripped(&mut self, closed: bool, events: &mut Vec<Event>) {
+        let flange = self.flange();
+        if closed {
+            if self.holding.is_some() {
+                return;
+            }
+            let tcp = (flange * Translation3::new(0.0, 0.0, self.settings.tcp_offset_m)).translation.vector;
+            match self.world.under_fingers(&tcp) {
+                Some(i) => {
+                    let in_flange = self.world.attach(i, &flange);
+                    self.holding = Some((i, in_flange));
+                    events.push(Event::Grasped(self.world.prims[i].id.to_string()));
+                }
+                None => events.push(Event::ClosedOnNothing),
+            }
+        } else if let Some((i, _)) = self.holding.take() {
+            let id = self.world.prims[i].id.to_string();
+            events.push(match self.world.release(i) {
+                Released::Placed => Event::Placed(id),
+                Released::Dropped => Event::Dropped(id),
+            });
+        }
+    }
+
+    pub fn state(&self) -> RobotState {
+        RobotState {
+            q: self.q,
+            qd: self.qd,
+            tcp: Pose(self.flange()),
+            gripper: GripperState { width_m: self.width, holding: self.holding.is_some() },
+            robot_mode: RobotMode::Running,
+            safety_mode: self.safety,
+            program_running: true,
+            last_command: self.last,
+            command_state: self.command_state,
+        }
+    }
+}

@@ -1,0 +1,220 @@
+//! The primitives the mock robot handles: where each one is, and whether it lies on the
+//! table as laid out, is held, was placed, or was dropped. A grasp attaches the primitive
+//! between the fingers; a release leaves it where it is, standing if something is under its
+//! centre of mass, dropped otherwise. The state is written to a file after every change, for
+//! end-to-end checks and so a restarted mock remembers what it built.
+
+use std::path::Path;
+
+use copycell_config::durable::write_atomic;
+use copycell_model::{Name, Pose, Scene};
+use nalgebra::{Isometry3, Vector3};
+use serde_json::json;
+
+/// How far a face may be from the one it rests on, or the grasp point from the box (m).
+const CONTACT_M: f64 = 0.003;
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Where {
+    /// Where the layout put it, not moved yet.
+    Table,
+    Held,
+    /// Released onto something that carries it.
+    Placed,
+    /// Released with nothing under its centre of mass.
+    Dropped,
+}
+
+impl Where {
+    fn name(self) -> &'static str {
+        match self {
+            Where::Table => "table",
+            Where::Held => "held",
+            Where::Placed => "placed",
+            Where::Dropped => "dropped",
+        }
+    }
+
+    fn parse(text: &str) -> Option<Where> {
+        [Where::Table, Where::Held, Where::Placed, Where::Dropped].into_iter().find(|w| w.name() == text)
+    }
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct SimPrimitive {
+    pub id: Name,
+    pub type_name: Name,
+    /// Full extent along its own axes (m).
+    pub size: Vector3<f64>,
+    pub pose: Isometry3<f64>,
+    pub at: Where,
+}
+
+impl SimPrimitive {
+    /// Whether `p` (world) lies inside the box, within `tolerance`.
+    fn contains(&self, p: &Vector3<f64>, tolerance: f64) -> bool {
+        let local = self.pose.inverse_transform_point(&(*p).into());
+        (0..3).all(|k| local[k].abs() <= self.size[k] / 2.0 + tolerance)
+    }
+
+    /// The world-axis half extents (the primitives stay upright, yaw 0 or 90°).
+    fn half(&self) -> Vector3<f64> {
+        let r = self.pose.rotation.to_rotation_matrix();
+        let m = r.matrix().abs();
+        m * self.size / 2.0
+    }
+
+    fn bottom(&self) -> f64 {
+        self.pose.translation.z - self.half().z
+    }
+
+    fn top(&self) -> f64 {
+        self.pose.translation.z + self.half().z
+    }
+}
+
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct World {
+    pub prims: Vec<SimPrimitive>,
+    pub table_z: f64,
+}
+
+/// What a release did.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Released {
+    Placed,
+    Dropped,
+}
+
+impl World {
+    /// Adds the scene's layout primitives the world does not hold yet, where the layout says.
+    pub fn add_layout(&mut self, scene: &Scene) {
+        self.table_z = scene.table_z;
+        for p in &scene.layout {
+            if self.prims.iter().any(|q| q.id == p.id) {
+                continue;
+            }
+            let Some(t) = scene.library.get(p.type_name.as_str()) else { continue };
+            self.prims.push(SimPrimitive {
+                id: p.id,
+                type_name: p.type_name,
+                size: t.size,
+                pose: *p.pose.isometry(),
+                at: Where::Table,
+            });
+        }
+    }
+
+    /// The primitive not held whose box holds the point between the fingertips, if any.
+    pub fn under_fingers(&self, tcp: &Vector3<f64>) -> Option<usize> {
+        self.prims.iter().position(|p| p.at != Where::Held && p.contains(tcp, CONTACT_M))
+    }
+
+    pub fn held(&self) -> Option<usize> {
+        self.prims.iter().position(|p| p.at == Where::Held)
+    }
+
+    /// Attaches primitive `i`; returns its pose in the flange frame.
+    pub fn attach(&mut self, i: usize, flange: &Isometry3<f64>) -> Isometry3<f64> {
+        self.prims[i].at = Where::Held;
+        flange.inverse() * self.prims[i].pose
+    }
+
+    /// Moves the held primitive with the flange.
+    pub fn carry(&mut self, i: usize, flange: &Isometry3<f64>, in_flange: &Isometry3<f64>) {
+        self.prims[i].pose = flange * in_flange;
+    }
+
+    /// Lets go of primitive `i` where it is: placed if the table or primitives whose tops
+    /// touch its bottom reach under its centre of mass, dropped otherwise.
+    pub fn release(&mut self, i: usize) -> Released {
+        let me = self.prims[i].clone();
+        let com = me.pose.translation.vector;
+        let bottom = me.bottom();
+        let on_table = (bottom - self.table_z).abs() <= CONTACT_M;
+        // The contact patches with what is under it, as a bounding rectangle.
+        let mut lo = Vector3::repeat(f64::INFINITY);
+        let mut hi = Vector3::repeat(f64::NEG_INFINITY);
+        for (j, p) in self.prims.iter().enumerate() {
+            if j == i || p.at == Where::Held || (p.top() - bottom).abs() > CONTACT_M {
+                continue;
+            }
+            let (a, b) = (me.half(), p.half());
+            let (mc, pc) = (com, p.pose.translation.vector);
+            let patch_lo = Vector3::new((mc.x - a.x).max(pc.x - b.x), (mc.y - a.y).max(pc.y - b.y), 0.0);
+            let patch_hi = Vector3::new((mc.x + a.x).min(pc.x + b.x), (mc.y + a.y).min(pc.y + b.y), 0.0);
+            if patch_lo.x < patch_hi.x && patch_lo.y < patch_hi.y {
+                lo = lo.inf(&patch_lo);
+                hi = hi.sup(&patch_hi);
+            }
+        }
+        let carried = on_table || (lo.x <= com.x && com.x <= hi.x && lo.y <= com.y && com.y <= hi.y);
+        let released = if carried { Released::Placed } else { Released::Dropped };
+        self.prims[i].at = if carried { Where::Placed } else { Where::Dropped };
+        released
+    }
+
+    /// The world as JSON: every primitive's pose and where it is.
+    pub fn to_json(&self) -> serde_json::Value {
+        let prims: Vec<serde_json::Value> = self
+            .prims
+            .iter()
+            .map(|p| {
+                json!({
+                    "id": p.id.as_str(),
+                    "type": p.type_name.as_str(),
+                    "size": [p.size.x, p.size.y, p.size.z],
+                    "pose": Pose(p.pose).to_json(),
+                    "at": p.at.name(),
+                })
+            })
+            .collect();
+        json!({"format": "copycell-mock-world/1", "table_z": self.table_z, "primitives": prims})
+    }
+
+    pub fn save(&self, path: &Path) -> std::io::Result<()> {
+        let text = serde_json::to_string_pretty(&self.to_json()).unwrap_or_default() + "\n";
+        write_atomic(path, text.as_bytes())
+    }
+
+    /// Reads a world written by [`World::save`]; `None` (logged) if it does not read back.
+    pub fn load(path: &Path) -> Option<World> {
+        let text = std::fs::read_to_string(path).ok()?;
+        let parsed = (|| -> Result<World, String> {
+            let v: serde_json::Value = serde_json::from_str(&text).map_err(|e| e.to_string())?;
+            let table_z = v["table_z"].as_f64().ok_or("no table_z")?;
+            let mut prims = Vec::new();
+            for (k, p) in v["primitives"].as_array().ok_or("no primitives")?.iter().enumerate() {
+                let field = |name: &str| p[name].as_str().ok_or(format!("primitives[{k}].{name} missing"));
+                let size: Vec<f64> =
+                    p["size"].as_array().map(|a| a.iter().filter_map(|x| x.as_f64()).collect()).unwrap_or_default();
+                if size.len() != 3 {
+                    return Err(format!("primitives[{k}].size is not 3 numbers"));
+                }
+                let pose: copycell_model::pose::PoseJson =
+                    serde_json::from_value(p["pose"].clone()).map_err(|e| format!("primitives[{k}].pose: {e}"))?;
+                let pose = Pose::from_json(&pose).map_err(|e| format!("primitives[{k}].pose: {e}"))?;
+                prims.push(SimPrimitive {
+                    id: Name::new(field("id")?).map_err(|e| format!("primitives[{k}].id: {e}"))?,
+                    type_name: Name::new(field("type")?).map_err(|e| format!("primitives[{k}].type: {e}"))?,
+                    size: Vector3::new(size[0], size[1], size[2]),
+                    pose: *pose.isometry(),
+                    // A primitive held when the mock stopped fell where it was.
+                    at: match Where::parse(field("at")?) {
+                        Some(Where::Held) => Where::Dropped,
+                        Some(w) => w,
+                        None => return Err(format!("primitives[{k}].at is not table, held, placed or dropped")),
+                    },
+                });
+            }
+            Ok(World { prims, table_z })
+        })();
+        match parsed {
+            Ok(w) => Some(w),
+            Err(e) => {
+                tracing::error!("{}: {e}; starting from the layout", path.display());
+                None
+            }
+        }
+    }
+}
