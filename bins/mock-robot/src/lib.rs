@@ -4,10 +4,12 @@
 //!
 //! - [`sim`]: the arm, the gripper, commands accepted or refused, injected faults;
 //! - [`world`]: the primitives, attached under a closed gripper, placed or dropped on
-//!   release, written to `var/<prefix>/state/mock-world.json` after every change.
+//!   release, written to `var/<prefix>/state/mock-world.json` after every change;
+//! - [`state_faults`]: state messages dropped or delayed, for tests.
 //!
 //! `main.rs` wires them to `cell/robot/command`, `cell/scene` (the layout the primitives
 //! start from), `cell/control` (`recover`, `stop`) and `cell/robot/state`.
 
 pub mod sim;
+pub mod state_faults;
 pub mod world;

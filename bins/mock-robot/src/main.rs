@@ -11,6 +11,7 @@ use copycell_config::CellConfig;
 use copycell_kinematics::{Arm, Joints};
 use copycell_messages::{Message, RobotCommandMsg, RobotStateMsg, SceneMsg};
 use copycell_mock_robot::sim::{Event, Faults, Limits, Settings, Sim};
+use copycell_mock_robot::state_faults::StateFaults;
 use copycell_mock_robot::world::World;
 use copycell_model::{ControlCommand, ControlOutcome};
 use copycell_process::{default_config_path, exit, init_logging, load_config};
@@ -37,6 +38,12 @@ enum Command {
         /// Inject a protective stop this many simulated seconds after the start.
         #[arg(long)]
         protective_stop_at: Option<f64>,
+        /// Drop this fraction (0–1) of the state messages.
+        #[arg(long, default_value_t = 0.0)]
+        drop_state: f64,
+        /// Publish every state message this many milliseconds late.
+        #[arg(long, default_value_t = 0)]
+        delay_state_ms: u64,
     },
 }
 
@@ -44,7 +51,12 @@ enum Command {
 const STATE_PERIOD: Duration = Duration::from_millis(8);
 
 fn main() -> ExitCode {
-    let Command::Run { config, time_scale, protective_stop_at } = Cli::parse().command;
+    let Command::Run { config, time_scale, protective_stop_at, drop_state, delay_state_ms } = Cli::parse().command;
+    if !(0.0..=1.0).contains(&drop_state) {
+        eprintln!("error: --drop-state {drop_state} must lie in [0, 1]");
+        return ExitCode::from(exit::BAD_INPUT);
+    }
+    let state_faults = StateFaults::new(drop_state, Duration::from_millis(delay_state_ms));
     let config = match load_config(&config) {
         Ok(c) => c,
         Err(code) => return code,
@@ -75,7 +87,7 @@ fn main() -> ExitCode {
         config.robot.model,
         world_file.display()
     );
-    match serve(&mut sim, &ice, scale, &world_file) {
+    match serve(&mut sim, state_faults, &ice, scale, &world_file) {
         Ok(()) => ExitCode::from(exit::OK),
         Err(e) => {
             tracing::error!("{e}");
@@ -100,7 +112,13 @@ fn settings(config: &CellConfig, faults: Faults) -> Settings {
     }
 }
 
-fn serve(sim: &mut Sim, ice: &IceoryxConfig, scale: f64, world_file: &std::path::Path) -> Result<(), TransportError> {
+fn serve(
+    sim: &mut Sim,
+    mut faults: StateFaults,
+    ice: &IceoryxConfig,
+    scale: f64,
+    world_file: &std::path::Path,
+) -> Result<(), TransportError> {
     let node = CellNode::new("mock-robot", ice, SignalHandling::Iceoryx2)?;
     let commands = node.subscriber(&ROBOT_COMMAND)?;
     let scenes = node.subscriber(&SCENE)?;
@@ -165,12 +183,14 @@ fn serve(sim: &mut Sim, ice: &IceoryxConfig, scale: f64, world_file: &std::path:
             tracing::error!("{}: cannot write the world: {e}", world_file.display());
         }
         if id.has_event_from(&tick) {
-            let state = sim.state();
-            if let Err(e) = states.publish(|m: &mut RobotStateMsg| {
-                m.fill(&state);
-                Ok::<_, copycell_messages::MessageError>(())
-            }) {
-                tracing::error!("{e}");
+            faults.push(now, sim.state());
+            for state in faults.due(now) {
+                if let Err(e) = states.publish(|m: &mut RobotStateMsg| {
+                    m.fill(&state);
+                    Ok::<_, copycell_messages::MessageError>(())
+                }) {
+                    tracing::error!("{e}");
+                }
             }
             if let Err(e) = states.maintain() {
                 failure = Some(e);

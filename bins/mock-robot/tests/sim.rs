@@ -191,3 +191,21 @@ proptest::proptest! {
         let _ = std::fs::remove_file(&path);
     }
 }
+
+#[test]
+fn state_faults_drop_an_even_share_and_hold_the_rest_back() {
+    use copycell_mock_robot::state_faults::StateFaults;
+    use std::time::{Duration, Instant};
+    let home = Joints::from(HOME);
+    let state = Sim::new(Arm::UR5, settings(Faults::default()), home, empty_world()).state();
+    let t0 = Instant::now();
+    let mut faults = StateFaults::new(0.25, Duration::from_millis(100));
+    for i in 0..8u64 {
+        faults.push(t0 + Duration::from_millis(i), state.clone());
+    }
+    assert!(faults.due(t0 + Duration::from_millis(50)).is_empty(), "held back for the delay");
+    assert_eq!(faults.due(t0 + Duration::from_millis(200)).len(), 6, "one in four dropped");
+    let mut clean = StateFaults::new(0.0, Duration::ZERO);
+    clean.push(t0, state);
+    assert_eq!(clean.due(t0).len(), 1);
+}
