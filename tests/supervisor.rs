@@ -99,6 +99,10 @@ fn ctrl_c_stops_every_process_and_leaves_no_shared_memory() {
 }
 
 fn once(cell: &TestCell, scene: &std::path::Path) -> (i32, String) {
+    once_with(cell, scene, &[])
+}
+
+fn once_with(cell: &TestCell, scene: &std::path::Path, extra: &[&str]) -> (i32, String) {
     let out = cell
         .command("copycell")
         .arg("up")
@@ -107,9 +111,10 @@ fn once(cell: &TestCell, scene: &std::path::Path) -> (i32, String) {
         .arg("--quiet")
         .arg("--once")
         .arg("--once-timeout-s")
-        .arg("30")
+        .arg("60")
         .arg("--scene")
         .arg(scene)
+        .args(extra)
         .output()
         .unwrap();
     let text = String::from_utf8_lossy(&out.stdout).into_owned() + &String::from_utf8_lossy(&out.stderr);
@@ -123,7 +128,20 @@ fn once_exits_with_the_documented_codes() {
     let (code, text) = once(&cell, &demo);
     assert_eq!(code, 0, "{text}");
     assert!(text.contains("planned scene 34938028cf61fd01 in 11 steps"), "the planner planned the demo: {text}");
+    assert!(text.contains("and built it"), "motion built it on the mock robot: {text}");
     assert!(cell.shm_files().is_empty(), "--once cleans up: {:#?}", cell.shm_files());
+    let world: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(cell.config.state_dir().join("mock-world.json")).unwrap())
+            .unwrap();
+    let placed = world["primitives"].as_array().unwrap().iter().filter(|p| p["at"] == "placed").count();
+    assert_eq!(placed, 11, "every primitive of the demo placed: {world}");
+
+    // Without the robot side of ur-sim built, motion runs --dry-run and the run ends when it
+    // has checked every motion of the plan.
+    let dry = TestCell::new();
+    let (code, text) = once_with(&dry, &demo, &["--robot", "ur-sim"]);
+    assert_eq!(code, 0, "{text}");
+    assert!(text.contains("a dry run: no command sent") && text.contains("the robot side is not built yet"), "{text}");
 
     // A malformed CSV in the scene folder: exit 2, naming the file and the line.
     let bad = cell.dir.join("bad-scene");
