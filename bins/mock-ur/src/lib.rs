@@ -1,5 +1,11 @@
-//! The `mock-ur` process of the cell (see `spec/cell.md`).
+//! The `mock-ur` process of the cell (see `spec/cell.md`): a stand-in UR controller on
+//! loopback, so that `ur-bridge` itself runs in tests.
 //!
-//! Not built yet: it arrives with issue 5. Until then this crate is an empty library and
-//! there is no `mock-ur` binary, so the supervisor reports the process as not built instead
-//! of starting something that pretends to work.
+//! What is here so far: [`rtde_session`], one RTDE client connection served as a UR
+//! controller serves it (setup answers, recipe numbering, `NOT_FOUND` and `IN_USE`, input data
+//! before `S`, streaming between `S` and `P`), on the shared codec of `copycell-rtde`, tested
+//! without a socket. The sockets, the arm emulation, the watchdog, the dashboard and the
+//! gripper arrive with the rest of issue 5; until then there is no `mock-ur` binary, and the
+//! supervisor reports the process as not built.
+
+pub mod rtde_session;

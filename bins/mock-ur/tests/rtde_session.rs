@@ -1,0 +1,127 @@
+//! mock-ur's RTDE session, without a socket, per the notes: one answer per request in order,
+//! UR's field types or `NOT_FOUND`, input recipes numbered from 1 apart from the output recipe,
+//! `IN_USE` for a register another client owns, input data before `S`, streaming only
+//! between `S` and `P`, and a client that sends data for a recipe it never set up refused.
+#![allow(clippy::unwrap_used)] // a test that cannot unwrap has failed
+
+use std::collections::HashMap;
+
+use copycell_mock_ur::rtde_session::{Controller, InputRefusal, Session, SessionError};
+use copycell_rtde::{FromController, Recipe, ToController, Value, WireType, field_type};
+
+/// A controller with a few outputs and the RTDE input registers, one of them owned by a
+/// fieldbus.
+#[derive(Default)]
+struct Fake {
+    inputs: HashMap<String, Value>,
+    claimed: Vec<String>,
+}
+
+impl Controller for Fake {
+    fn output(&self, name: &str) -> Option<Value> {
+        Some(match name {
+            "timestamp" => Value::Double(12.5),
+            "actual_q" => Value::Vector6d([0.0, -1.57, 1.57, -1.57, -1.57, 0.0]),
+            "robot_mode" => Value::Int32(7),
+            "safety_mode" => Value::Int32(1),
+            "runtime_state" => Value::Uint32(2),
+            _ => return None,
+        })
+    }
+
+    fn claim_input(&mut self, name: &str) -> Result<WireType, InputRefusal> {
+        if name == "input_int_register_30" || self.claimed.iter().any(|c| c == name) {
+            return Err(InputRefusal::InUse);
+        }
+        let t = field_type(name).filter(|_| name.starts_with("input_")).ok_or(InputRefusal::NotFound)?;
+        self.claimed.push(name.to_string());
+        Ok(t)
+    }
+
+    fn write_input(&mut self, name: &str, value: Value) {
+        self.inputs.insert(name.to_string(), value);
+    }
+}
+
+fn names(list: &[&str]) -> Vec<String> {
+    list.iter().map(|s| s.to_string()).collect()
+}
+
+#[test]
+fn the_handshake_setup_and_stream_go_as_on_a_ur() {
+    let mut ctl = Fake::default();
+    let mut s = Session::new(125.0);
+    let ask = |s: &mut Session, ctl: &mut Fake, r| s.handle(r, ctl).unwrap();
+    assert_eq!(
+        ask(&mut s, &mut ctl, ToController::RequestProtocolVersion(2)),
+        Some(FromController::ProtocolVersionAccepted(true))
+    );
+    assert!(matches!(
+        ask(&mut s, &mut ctl, ToController::GetUrcontrolVersion),
+        Some(FromController::UrcontrolVersion { major: 3, .. })
+    ));
+    let outputs = names(&["timestamp", "actual_q", "robot_mode", "runtime_state"]);
+    let answer = ask(&mut s, &mut ctl, ToController::SetupOutputs { frequency: 500.0, names: outputs.clone() });
+    assert_eq!(
+        answer,
+        Some(FromController::OutputsSetup { recipe: 1, types: names(&["DOUBLE", "VECTOR6D", "INT32", "UINT32"]) })
+    );
+    // Input recipes count from 1 on their own.
+    let answer = ask(&mut s, &mut ctl, ToController::SetupInputs { names: names(&["input_int_register_24"]) });
+    assert_eq!(answer, Some(FromController::InputsSetup { recipe: 1, types: names(&["INT32"]) }));
+    let answer = ask(&mut s, &mut ctl, ToController::SetupInputs { names: names(&["input_double_register_24"]) });
+    assert_eq!(answer, Some(FromController::InputsSetup { recipe: 2, types: names(&["DOUBLE"]) }));
+    // Input data before S is taken.
+    let recipe = Recipe { id: 1, fields: vec![("input_int_register_24".into(), WireType::Int32)] };
+    let fields = recipe.encode(&[Value::Int32(42)]).unwrap()[1..].to_vec();
+    assert_eq!(ask(&mut s, &mut ctl, ToController::Data { recipe: 1, fields }), None);
+    assert_eq!(ctl.inputs["input_int_register_24"], Value::Int32(42));
+    // Nothing streams before S; then at the rate asked, capped at the controller's 125 Hz.
+    assert_eq!(s.sample(&ctl), None);
+    assert_eq!(ask(&mut s, &mut ctl, ToController::Start), Some(FromController::Started(true)));
+    assert_eq!(s.period(), Some(std::time::Duration::from_millis(8)));
+    let Some(FromController::Data { recipe: 1, fields }) = s.sample(&ctl) else { panic!("a data package") };
+    let out = Recipe { id: 1, fields: outputs.iter().map(|n| (n.clone(), field_type(n).unwrap())).collect() };
+    assert_eq!(out.decode(&fields).unwrap()[2], Value::Int32(7));
+    assert_eq!(ask(&mut s, &mut ctl, ToController::Pause), Some(FromController::Paused(true)));
+    assert_eq!(s.sample(&ctl), None);
+}
+
+#[test]
+fn unknown_and_owned_fields_are_refused_and_bad_data_closes_the_session() {
+    let mut ctl = Fake::default();
+    let mut s = Session::new(500.0);
+    let answer =
+        s.handle(ToController::SetupOutputs { frequency: 125.0, names: names(&["actual_q", "no_such"]) }, &mut ctl);
+    assert_eq!(
+        answer.unwrap(),
+        Some(FromController::OutputsSetup { recipe: 0, types: names(&["VECTOR6D", "NOT_FOUND"]) })
+    );
+    assert_eq!(
+        s.handle(ToController::Start, &mut ctl).unwrap(),
+        Some(FromController::Started(false)),
+        "no recipe, no stream"
+    );
+    let answer = s.handle(
+        ToController::SetupInputs { names: names(&["input_int_register_30", "input_int_register_31", "actual_q"]) },
+        &mut ctl,
+    );
+    assert_eq!(
+        answer.unwrap(),
+        Some(FromController::InputsSetup { recipe: 0, types: names(&["IN_USE", "INT32", "NOT_FOUND"]) })
+    );
+    assert_eq!(
+        s.handle(ToController::Data { recipe: 3, fields: vec![0; 4] }, &mut ctl),
+        Err(SessionError::UnknownRecipe(3))
+    );
+    let ok = s.handle(ToController::SetupInputs { names: names(&["input_int_register_25"]) }, &mut ctl).unwrap();
+    assert_eq!(ok, Some(FromController::InputsSetup { recipe: 1, types: names(&["INT32"]) }));
+    assert!(matches!(
+        s.handle(ToController::Data { recipe: 1, fields: vec![0; 3] }, &mut ctl),
+        Err(SessionError::Recipe(_))
+    ));
+    assert_eq!(
+        s.handle(ToController::RequestProtocolVersion(1), &mut ctl).unwrap(),
+        Some(FromController::ProtocolVersionAccepted(false))
+    );
+}
