@@ -2,45 +2,21 @@
 //! UR's field types or `NOT_FOUND`, input recipes numbered from 1 apart from the output recipe,
 //! `IN_USE` for a register another client owns, input data before `S`, streaming only
 //! between `S` and `P`, and a client that sends data for a recipe it never set up refused.
+//! Registers 0..23 are the fieldbus's.
 #![allow(clippy::unwrap_used)] // a test that cannot unwrap has failed
 
-use std::collections::HashMap;
-
-use copycell_mock_ur::rtde_session::{Controller, InputRefusal, Session, SessionError};
+use copycell_mock_ur::controller::ControllerState;
+use copycell_mock_ur::rtde_session::{Controller, Session, SessionError};
 use copycell_rtde::{FromController, Recipe, ToController, Value, WireType, field_type};
 
-/// A controller with a few outputs and the RTDE input registers, one of them owned by a
-/// fieldbus.
-#[derive(Default)]
-struct Fake {
-    inputs: HashMap<String, Value>,
-    claimed: Vec<String>,
-}
-
-impl Controller for Fake {
-    fn output(&self, name: &str) -> Option<Value> {
-        Some(match name {
-            "timestamp" => Value::Double(12.5),
-            "actual_q" => Value::Vector6d([0.0, -1.57, 1.57, -1.57, -1.57, 0.0]),
-            "robot_mode" => Value::Int32(7),
-            "safety_mode" => Value::Int32(1),
-            "runtime_state" => Value::Uint32(2),
-            _ => return None,
-        })
-    }
-
-    fn claim_input(&mut self, name: &str) -> Result<WireType, InputRefusal> {
-        if name == "input_int_register_30" || self.claimed.iter().any(|c| c == name) {
-            return Err(InputRefusal::InUse);
-        }
-        let t = field_type(name).filter(|_| name.starts_with("input_")).ok_or(InputRefusal::NotFound)?;
-        self.claimed.push(name.to_string());
-        Ok(t)
-    }
-
-    fn write_input(&mut self, name: &str, value: Value) {
-        self.inputs.insert(name.to_string(), value);
-    }
+/// A running controller; `input_int_register_30` is already another client's.
+fn controller() -> ControllerState {
+    let mut c = ControllerState::running_at([0.0, -1.57, 1.57, -1.57, -1.57, 0.0]);
+    c.timestamp = 12.5;
+    c.runtime_state = 2;
+    // Claimed by an earlier connection (the controller's claims are shared by all of them).
+    c.claim_input("input_int_register_30").unwrap();
+    c
 }
 
 fn names(list: &[&str]) -> Vec<String> {
@@ -49,9 +25,9 @@ fn names(list: &[&str]) -> Vec<String> {
 
 #[test]
 fn the_handshake_setup_and_stream_go_as_on_a_ur() {
-    let mut ctl = Fake::default();
+    let mut ctl = controller();
     let mut s = Session::new(125.0);
-    let ask = |s: &mut Session, ctl: &mut Fake, r| s.handle(r, ctl).unwrap();
+    let ask = |s: &mut Session, ctl: &mut ControllerState, r| s.handle(r, ctl).unwrap();
     assert_eq!(
         ask(&mut s, &mut ctl, ToController::RequestProtocolVersion(2)),
         Some(FromController::ProtocolVersionAccepted(true))
@@ -89,7 +65,7 @@ fn the_handshake_setup_and_stream_go_as_on_a_ur() {
 
 #[test]
 fn unknown_and_owned_fields_are_refused_and_bad_data_closes_the_session() {
-    let mut ctl = Fake::default();
+    let mut ctl = controller();
     let mut s = Session::new(500.0);
     let answer =
         s.handle(ToController::SetupOutputs { frequency: 125.0, names: names(&["actual_q", "no_such"]) }, &mut ctl);
@@ -103,12 +79,14 @@ fn unknown_and_owned_fields_are_refused_and_bad_data_closes_the_session() {
         "no recipe, no stream"
     );
     let answer = s.handle(
-        ToController::SetupInputs { names: names(&["input_int_register_30", "input_int_register_31", "actual_q"]) },
+        ToController::SetupInputs {
+            names: names(&["input_int_register_30", "input_int_register_31", "actual_q", "input_int_register_5"]),
+        },
         &mut ctl,
     );
     assert_eq!(
         answer.unwrap(),
-        Some(FromController::InputsSetup { recipe: 0, types: names(&["IN_USE", "INT32", "NOT_FOUND"]) })
+        Some(FromController::InputsSetup { recipe: 0, types: names(&["IN_USE", "INT32", "NOT_FOUND", "IN_USE"]) })
     );
     assert_eq!(
         s.handle(ToController::Data { recipe: 3, fields: vec![0; 4] }, &mut ctl),

@@ -1,0 +1,159 @@
+//! The RTDE client side of `ur-bridge`, on the shared codec: the handshake (protocol version,
+//! controller version, the output recipe, the input recipes, start), then data packages in
+//! and input data out. Strict: a refused field, an unexpected answer or a malformed package
+//! is an error naming what went wrong, and the caller closes the connection. Text messages
+//! the controller sends in between are logged and skipped, so they never shift the answers.
+
+use std::io::{Read, Write};
+
+use copycell_rtde::{
+    DecodeError, FrameError, Framer, FromController, PROTOCOL_VERSION, Recipe, RecipeError, ToController, Value,
+    WireType,
+};
+
+/// What to ask the controller for.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Setup {
+    /// Output rate (Hz): 125 on a CB3, 500 on e-Series.
+    pub frequency: f64,
+    pub outputs: Vec<String>,
+    /// One input recipe per list (e.g. the command registers, the heartbeat).
+    pub inputs: Vec<Vec<String>>,
+}
+
+/// A connection through its handshake.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Connected {
+    pub controller_version: (u32, u32, u32, u32),
+    pub output: Recipe,
+    pub inputs: Vec<Recipe>,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum ClientError {
+    #[error("the connection: {0}")]
+    Io(#[from] std::io::Error),
+    #[error("the connection closed")]
+    Closed,
+    #[error(transparent)]
+    Frame(#[from] FrameError),
+    #[error(transparent)]
+    Decode(#[from] DecodeError),
+    #[error(transparent)]
+    Recipe(#[from] RecipeError),
+    #[error("the controller refused {what}")]
+    Refused { what: String },
+    #[error("expected {expected}, the controller sent {got:?}")]
+    Unexpected { expected: &'static str, got: Box<FromController> },
+}
+
+/// One client connection over any byte stream (a TCP socket in the cell, a pipe in tests).
+pub struct Client<S: Read + Write> {
+    stream: S,
+    framer: Framer,
+}
+
+impl<S: Read + Write> Client<S> {
+    pub fn new(stream: S) -> Client<S> {
+        Client { stream, framer: Framer::default() }
+    }
+
+    fn send(&mut self, message: &ToController) -> Result<(), ClientError> {
+        let bytes = message.to_package()?.encode()?;
+        self.stream.write_all(&bytes)?;
+        Ok(())
+    }
+
+    /// The next message from the controller, text messages logged and skipped.
+    pub fn receive(&mut self) -> Result<FromController, ClientError> {
+        let mut buf = [0u8; 4096];
+        loop {
+            if let Some(p) = self.framer.next_package()? {
+                match FromController::from_package(&p)? {
+                    FromController::Text(t) => {
+                        tracing::info!("controller ({}, level {}): {}", t.source, t.level, t.message)
+                    }
+                    other => return Ok(other),
+                }
+                continue;
+            }
+            let n = self.stream.read(&mut buf)?;
+            if n == 0 {
+                return Err(ClientError::Closed);
+            }
+            self.framer.push(&buf[..n]);
+        }
+    }
+
+    /// Protocol version 2, the controller's version, the recipes, then start.
+    pub fn handshake(&mut self, setup: &Setup) -> Result<Connected, ClientError> {
+        self.send(&ToController::RequestProtocolVersion(PROTOCOL_VERSION))?;
+        match self.receive()? {
+            FromController::ProtocolVersionAccepted(true) => {}
+            FromController::ProtocolVersionAccepted(false) => {
+                return Err(ClientError::Refused { what: format!("protocol version {PROTOCOL_VERSION}") });
+            }
+            got => return Err(ClientError::Unexpected { expected: "the protocol version answer", got: Box::new(got) }),
+        }
+        self.send(&ToController::GetUrcontrolVersion)?;
+        let controller_version = match self.receive()? {
+            FromController::UrcontrolVersion { major, minor, bugfix, build } => (major, minor, bugfix, build),
+            got => return Err(ClientError::Unexpected { expected: "the controller version", got: Box::new(got) }),
+        };
+        self.send(&ToController::SetupOutputs { frequency: setup.frequency, names: setup.outputs.clone() })?;
+        let output = match self.receive()? {
+            FromController::OutputsSetup { recipe, types } => recipe_of(recipe, &setup.outputs, &types, "output")?,
+            got => return Err(ClientError::Unexpected { expected: "the output setup", got: Box::new(got) }),
+        };
+        let mut inputs = Vec::new();
+        for names in &setup.inputs {
+            self.send(&ToController::SetupInputs { names: names.clone() })?;
+            match self.receive()? {
+                FromController::InputsSetup { recipe, types } => {
+                    inputs.push(recipe_of(recipe, names, &types, "input")?)
+                }
+                got => return Err(ClientError::Unexpected { expected: "an input setup", got: Box::new(got) }),
+            }
+        }
+        self.send(&ToController::Start)?;
+        match self.receive()? {
+            FromController::Started(true) => {}
+            FromController::Started(false) => return Err(ClientError::Refused { what: "start".into() }),
+            got => return Err(ClientError::Unexpected { expected: "the start answer", got: Box::new(got) }),
+        }
+        Ok(Connected { controller_version, output, inputs })
+    }
+
+    /// The next data package of the output recipe, decoded.
+    pub fn read_outputs(&mut self, output: &Recipe) -> Result<Vec<Value>, ClientError> {
+        match self.receive()? {
+            FromController::Data { recipe, fields } if recipe == output.id => Ok(output.decode(&fields)?),
+            got => Err(ClientError::Unexpected { expected: "a data package of the output recipe", got: Box::new(got) }),
+        }
+    }
+
+    /// Sends one input data package.
+    pub fn write_inputs(&mut self, recipe: &Recipe, values: &[Value]) -> Result<(), ClientError> {
+        let payload = recipe.encode(values)?;
+        self.send(&ToController::Data { recipe: recipe.id, fields: payload[1..].to_vec() })
+    }
+}
+
+/// The recipe a setup answer describes, or which field was refused and why.
+fn recipe_of(id: u8, names: &[String], types: &[String], side: &str) -> Result<Recipe, ClientError> {
+    if types.len() != names.len() {
+        return Err(ClientError::Refused {
+            what: format!("the {side} setup: {} types for {} names", types.len(), names.len()),
+        });
+    }
+    let mut fields = Vec::new();
+    for (name, t) in names.iter().zip(types) {
+        let wire =
+            WireType::parse(t).ok_or_else(|| ClientError::Refused { what: format!("{side} field `{name}`: {t}") })?;
+        fields.push((name.clone(), wire));
+    }
+    if id == 0 {
+        return Err(ClientError::Refused { what: format!("the {side} recipe") });
+    }
+    Ok(Recipe { id, fields })
+}
