@@ -5,13 +5,16 @@
 //! - [`package`]: framing (`u16 size`, `u8 type`, payload) and a stream [`package::Framer`]
 //!   that refuses a lying size field or an unknown type without panicking;
 //! - [`messages`]: the typed packages each way, decoded with exact payload sizes;
-//! - [`wire`]: wire types and values, the type UR gives each field name, and recipes.
+//! - [`wire`]: wire types and values, the type UR gives each field name, and recipes;
+//! - [`registers`]: the register protocol between `ur-bridge` and its URScript program
+//!   (`config/ur5_control.script`, map in `config/ur5_control.md`).
 //!
 //! Anything malformed is an error: the caller closes the connection, as nothing after a bad
 //! package can be trusted.
 
 pub mod messages;
 pub mod package;
+pub mod registers;
 pub mod wire;
 
 pub use messages::{DecodeError, FromController, TextMessage, ToController};

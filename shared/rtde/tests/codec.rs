@@ -191,3 +191,58 @@ proptest! {
         prop_assert_eq!(FromController::from_package(&back).unwrap(), FromController::Data { recipe, fields });
     }
 }
+
+#[test]
+fn register_frames_round_trip_and_the_script_uses_exactly_the_registers_of_the_map() {
+    use copycell_rtde::registers::{Frame, INPUTS, OUTPUTS, ScriptCommand, ScriptState, script_status};
+    let frames = [
+        Frame { sequence: 7, heartbeat: 3, command: ScriptCommand::Hold },
+        Frame {
+            sequence: 8,
+            heartbeat: 4,
+            command: ScriptCommand::Servo {
+                q: [0.1, -1.2, 1.5, -1.9, -1.57, 0.4],
+                t: 0.008,
+                lookahead: 0.1,
+                gain: 300.0,
+            },
+        },
+        Frame { sequence: 9, heartbeat: 5, command: ScriptCommand::Stop { deceleration: 2.0 } },
+    ];
+    let recipe = Recipe { id: 1, fields: INPUTS.iter().map(|(n, t)| (n.to_string(), *t)).collect() };
+    for f in frames {
+        let payload = recipe.encode(&f.values()).unwrap();
+        assert_eq!(Frame::from_values(&recipe.decode(&payload[1..]).unwrap()).unwrap(), f);
+    }
+    for (name, t) in INPUTS.iter().chain(OUTPUTS.iter()) {
+        assert_eq!(field_type(name), Some(*t), "{name}: UR's type");
+    }
+    let mut bad = frames[0].values();
+    bad[1] = Value::Int32(9);
+    assert!(Frame::from_values(&bad).is_err());
+    assert_eq!(script_status(&[Value::Int32(8), Value::Int32(1)]), Ok((8, ScriptState::Servoing)));
+    assert!(script_status(&[Value::Int32(8), Value::Int32(5)]).is_err());
+
+    // The script reads every input register of the map and writes every output, and no other.
+    let script =
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../../config/ur5_control.script")).unwrap();
+    let code: String = script.lines().filter(|l| !l.trim_start().starts_with('#')).collect::<Vec<_>>().join("\n");
+    let used = |call: &str| -> Vec<u32> {
+        let mut out: Vec<u32> = code
+            .match_indices(call)
+            .filter_map(|(i, _)| code[i + call.len()..].split([',', ')']).next()?.trim().parse().ok())
+            .collect();
+        out.sort_unstable();
+        out.dedup();
+        out
+    };
+    let number = |name: &str| name.rsplit('_').next().unwrap().parse::<u32>().unwrap();
+    let of = |prefix: &str, list: &[(&str, WireType)]| -> Vec<u32> {
+        list.iter().filter(|(n, _)| n.starts_with(prefix)).map(|(n, _)| number(n)).collect()
+    };
+    assert_eq!(used("read_input_integer_register("), of("input_int", &INPUTS)[..2], "sequence and command");
+    assert!(code.contains("rtde_set_watchdog(\"input_int_register_26\""), "the heartbeat is the watchdog's");
+    assert_eq!(used("read_input_float_register("), of("input_double", &INPUTS));
+    assert_eq!(used("write_output_integer_register("), of("output_int", &OUTPUTS));
+    assert!(code.contains("set_tcp(p[0, 0, 0, 0, 0, 0])"), "the TCP is the flange");
+}
