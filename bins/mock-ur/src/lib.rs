@@ -6,11 +6,14 @@
 //!   answers, recipe numbering, `NOT_FOUND` and `IN_USE`, input data before `S`, streaming
 //!   between `S` and `P`), on the shared codec of `copycell-rtde`, tested without a socket;
 //! - [`controller`]: the state it serves (joints, modes, runtime state, the input registers
-//!   and who owns them).
+//!   and who owns them);
+//! - [`script_emulation`]: what `config/ur5_control.script` does with each register frame
+//!   (servo within the joint limits, hold, stop), and the heartbeat watchdog.
 //!
-//! The sockets, the arm emulation, the watchdog, the dashboard and the gripper arrive with the
+//! The sockets, the dashboard and the gripper arrive with the
 //! rest of issue 5; until then there is no `mock-ur` binary, and the supervisor reports the
 //! process as not built.
 
 pub mod controller;
 pub mod rtde_session;
+pub mod script_emulation;
