@@ -64,6 +64,15 @@ impl Controller for ControllerState {
             "robot_mode" => Value::Int32(self.robot_mode),
             "safety_mode" => Value::Int32(self.safety_mode),
             "runtime_state" => Value::Uint32(self.runtime_state),
+            // Output registers exist from power-on, zero until a program writes them.
+            _ if name.starts_with("output_") => {
+                return self.outputs.get(name).copied().or_else(|| match field_type(name)? {
+                    WireType::Int32 => Some(Value::Int32(0)),
+                    WireType::Double => Some(Value::Double(0.0)),
+                    WireType::Bool => Some(Value::Bool(false)),
+                    _ => None,
+                });
+            }
             _ => return self.outputs.get(name).copied(),
         })
     }

@@ -127,6 +127,11 @@ impl Session {
         })
     }
 
+    /// The input fields this session's recipes hold (to free them when the client leaves).
+    pub fn input_names(&self) -> Vec<String> {
+        self.inputs.iter().flat_map(|r| r.fields.iter().map(|(n, _)| n.clone())).collect()
+    }
+
     /// How often data packages go out while streaming.
     pub fn period(&self) -> Option<Duration> {
         self.output.as_ref().filter(|_| self.streaming).map(|(_, f)| Duration::from_secs_f64(1.0 / f))

@@ -92,7 +92,10 @@ impl ScriptEmulation {
     fn servo(&self, state: &mut ControllerState, target: &[f64; 6], t: f64, dt: f64) {
         for (j, goal) in target.iter().enumerate() {
             let (v, a) = (self.limits.velocity[j], self.limits.acceleration[j]);
-            let wanted = ((goal - state.q[j]) / t).clamp(-v, v);
+            let error = goal - state.q[j];
+            // No faster than it can stop from within the distance left.
+            let reach = v.min((2.0 * a * error.abs()).sqrt());
+            let wanted = (error / t).clamp(-reach, reach);
             state.qd[j] += (wanted - state.qd[j]).clamp(-a * dt, a * dt);
             state.q[j] += state.qd[j] * dt;
         }
