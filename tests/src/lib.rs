@@ -41,7 +41,8 @@ pub struct Tweaks {
     pub restart: Vec<String>,
     pub planner: Vec<String>,
     /// `[robot]` lines; the test cell runs the mocks at 50× real time unless one sets
-    /// `time_scale`.
+    /// `time_scale`, and on a loopback address of its own (127.0.0.2 …) unless one sets `host`,
+    /// so that tests running side by side never share a controller port.
     pub robot: Vec<String>,
 }
 
@@ -103,11 +104,7 @@ level = "info"
             perception = tweaks.perception.join("\n"),
             restart = tweaks.restart.join("\n"),
             planner = tweaks.planner.join("\n"),
-            robot = if tweaks.robot.iter().any(|l| l.trim_start().starts_with("time_scale")) {
-                tweaks.robot.join("\n")
-            } else {
-                [vec!["time_scale = 50.0".to_string()], tweaks.robot.clone()].concat().join("\n")
-            },
+            robot = robot_lines(&tweaks.robot, &prefix),
         );
         let config_path = dir.join("cell.toml");
         std::fs::write(&config_path, text).expect("cell.toml written");
@@ -216,6 +213,21 @@ pub fn cpu_ticks(pid: u32) -> Option<u64> {
     let fields: Vec<&str> = rest.split_whitespace().collect();
     // After the name: state is field 3, utime 14 and stime 15 (1-based in proc(5)).
     Some(fields.get(11)?.parse::<u64>().ok()? + fields.get(12)?.parse::<u64>().ok()?)
+}
+
+/// The `[robot]` lines of a test cell: `tweaks`, plus a 50× time scale and a loopback host of
+/// the cell's own where `tweaks` set none.
+fn robot_lines(tweaks: &[String], prefix: &str) -> String {
+    let sets = |key: &str| tweaks.iter().any(|l| l.trim_start().starts_with(key));
+    let mut lines = tweaks.to_vec();
+    if !sets("time_scale") {
+        lines.push("time_scale = 50.0".into());
+    }
+    if !sets("host") {
+        let n = prefix.bytes().fold(0u32, |h, b| h.wrapping_mul(31).wrapping_add(u32::from(b)));
+        lines.push(format!("host = \"127.0.0.{}\"", 2 + n % 250));
+    }
+    lines.join("\n")
 }
 
 /// A scripted robot for tests of the executive: it carries out each command at once (a

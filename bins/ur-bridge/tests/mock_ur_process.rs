@@ -16,15 +16,17 @@ use copycell_ur_bridge::rtde_client::{Client, Setup};
 #[test]
 fn servo_frames_move_mock_urs_arm_and_the_watchdog_stops_it_when_they_stop() {
     let mut cell = TestCell::new();
-    let free = || TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
+    // The cell's own loopback address, and ports free on it.
+    let host = cell.config.robot.host.clone();
+    let free = || TcpListener::bind((host.as_str(), 0)).unwrap().local_addr().unwrap().port();
     let (port, script_port) = (free(), free());
     let mut cmd = cell.command("mock-ur");
     cmd.args(["run", "--config"]).arg(&cell.config_path);
-    cmd.args(["--host", "127.0.0.1", "--rtde-port", &port.to_string(), "--script-port", &script_port.to_string()]);
+    cmd.args(["--rtde-port", &port.to_string(), "--script-port", &script_port.to_string()]);
     cmd.args(["--time-scale", "1"]).stderr(Stdio::null());
     cell.spawn(cmd);
     let stream =
-        wait_for(Duration::from_secs(10), "mock-ur listening", || TcpStream::connect(("127.0.0.1", port)).ok());
+        wait_for(Duration::from_secs(10), "mock-ur listening", || TcpStream::connect((host.as_str(), port)).ok());
     stream.set_read_timeout(Some(Duration::from_secs(5))).unwrap();
     let mut client = Client::new(stream);
     let setup = Setup {
@@ -41,7 +43,7 @@ fn servo_frames_move_mock_urs_arm_and_the_watchdog_stops_it_when_they_stop() {
     let hold = Frame { sequence: 0, heartbeat: 0, command: ScriptCommand::Hold };
     client.write_inputs(&connected.inputs[0], &hold.values()).unwrap();
     let program = std::fs::read(cell_harness::repo().join("config/ur5_control.script")).unwrap();
-    let mut upload = TcpStream::connect(("127.0.0.1", script_port)).unwrap();
+    let mut upload = TcpStream::connect((host.as_str(), script_port)).unwrap();
     upload.write_all(&program).unwrap();
     drop(upload);
     let mut beat = 0;
