@@ -201,6 +201,41 @@ impl Cell {
         let path = time_path(&waypoints, &self.limits).map_err(|e| e.to_string())?;
         Ok(Motion::Path { phase, waypoints, path })
     }
+
+    /// A straight flange line of `phase` from `from` to `to`, free among `world` holding
+    /// `held`: the timed motion and where it ends.
+    fn straight(
+        &self,
+        phase: Phase,
+        from: &Joints,
+        to: &Isometry3<f64>,
+        world: &[Obstacle],
+        held: Option<&Held>,
+    ) -> Result<(Motion, Joints), String> {
+        let path = line(&self.arm, from, to, &self.limits, &self.line, &mut |q| self.why_not_free(q, world, held))
+            .map_err(|e| e.to_string())?;
+        let end = *path.last().unwrap_or(from);
+        Ok((self.timed(phase, path)?, end))
+    }
+
+    /// An RRT-Connect transfer of `phase` from `from` to a free configuration reaching `to`
+    /// (`what` names it in errors), among `world` holding `held`: the timed motion and its end.
+    #[allow(clippy::too_many_arguments)]
+    fn transfer(
+        &self,
+        phase: Phase,
+        from: &Joints,
+        to: &Isometry3<f64>,
+        what: &str,
+        world: &[Obstacle],
+        held: Option<&Held>,
+        seed: u64,
+    ) -> Result<(Motion, Joints), String> {
+        let goal = self.reach_free(to, from, world, held).map_err(|r| format!("{what}: {r}"))?;
+        let mut free = |q: &Joints| self.why_not_free(q, world, held).is_ok();
+        let path = rrt_plan(from, &goal, &self.limits, &self.rrt, seed, &mut free).map_err(|e| e.to_string())?;
+        Ok((self.timed(phase, path)?, goal))
+    }
 }
 
 /// Where the motions to plan begin: the next phase of a build (from the journal), or only the
@@ -371,83 +406,55 @@ pub fn plan_rest(
         // approach-pick: the fingers opened fully (the collision model's gripper; a release
         // opens them only as far as the planner checked beside what is built), then a
         // transfer to above the pick.
+        // Each phase still to do, from where the last one ended.
+        type Made = Result<(Motion, Joints), String>;
+        let mut run = |phase: Phase, make: &dyn Fn(&Joints) -> Made| -> Result<(), BuildError> {
+            let (motion, end) = make(&current).map_err(|e| fail(phase, e))?;
+            motions.push(motion);
+            current = end;
+            Ok(())
+        };
+        let gripper = |phase: Phase, close: bool, width: f64| {
+            move |at: &Joints| -> Made { Ok((Motion::Gripper { phase, close, width }, *at)) }
+        };
+        let (above_pick, above_place) = (cell.raised(&pick_flange), cell.raised(&place_flange));
+        // approach-pick: the fingers opened fully (the collision model's gripper; a release
+        // opens them only as far as the planner checked beside what is built), then a
+        // transfer to above the pick.
         if wanted(Phase::ApproachPick) {
-            motions.push(Motion::Gripper { phase: Phase::ApproachPick, close: false, width: cell.gripper.stroke_m });
-            let above_pick = cell
-                .reach_free(&cell.raised(&pick_flange), &current, &pick_world, None)
-                .map_err(|r| fail(Phase::ApproachPick, format!("above the pick: {r}")))?;
-            let mut free = |q: &Joints| cell.why_not_free(q, &pick_world, None).is_ok();
-            let path = rrt_plan(
-                &current,
-                &above_pick,
-                &cell.limits,
-                &cell.rrt,
-                seed(plan_seed, i, Phase::ApproachPick),
-                &mut free,
-            )
-            .map_err(|e| fail(Phase::ApproachPick, e.to_string()))?;
-            current = above_pick;
-            motions.push(cell.timed(Phase::ApproachPick, path).map_err(|e| fail(Phase::ApproachPick, e))?);
+            let phase = Phase::ApproachPick;
+            run(phase, &gripper(phase, false, cell.gripper.stroke_m))?;
+            let s = seed(plan_seed, i, phase);
+            run(phase, &|q| cell.transfer(phase, q, &above_pick, "above the pick", &pick_world, None, s))?;
         }
         // descend-pick: down around the primitive (it is not an obstacle to the open fingers).
         if wanted(Phase::DescendPick) {
-            let down = line(&cell.arm, &current, &pick_flange, &cell.limits, &cell.line, &mut |q| {
-                cell.why_not_free(q, &empty_world, None)
-            })
-            .map_err(|e| fail(Phase::DescendPick, e.to_string()))?;
-            current = *down.last().unwrap_or(&current);
-            motions.push(cell.timed(Phase::DescendPick, down).map_err(|e| fail(Phase::DescendPick, e))?);
+            let phase = Phase::DescendPick;
+            run(phase, &|q| cell.straight(phase, q, &pick_flange, &empty_world, None))?;
         }
         if wanted(Phase::Grasp) {
-            motions.push(Motion::Gripper { phase: Phase::Grasp, close: true, width: grasp.width_m });
+            run(Phase::Grasp, &gripper(Phase::Grasp, true, grasp.width_m))?;
         }
         // lift: straight up, holding it.
         if wanted(Phase::Lift) {
-            let up = line(&cell.arm, &current, &cell.raised(&pick_flange), &cell.limits, &cell.line, &mut |q| {
-                cell.why_not_free(q, &empty_world, Some(&held))
-            })
-            .map_err(|e| fail(Phase::Lift, e.to_string()))?;
-            current = *up.last().unwrap_or(&current);
-            motions.push(cell.timed(Phase::Lift, up).map_err(|e| fail(Phase::Lift, e))?);
+            run(Phase::Lift, &|q| cell.straight(Phase::Lift, q, &above_pick, &empty_world, Some(&held)))?;
         }
         // transfer: to above the place, holding it.
         if wanted(Phase::Transfer) {
-            let above_place = cell
-                .reach_free(&cell.raised(&place_flange), &current, &empty_world, Some(&held))
-                .map_err(|r| fail(Phase::Transfer, format!("above the place: {r}")))?;
-            let mut free = |q: &Joints| cell.why_not_free(q, &empty_world, Some(&held)).is_ok();
-            let path = rrt_plan(
-                &current,
-                &above_place,
-                &cell.limits,
-                &cell.rrt,
-                seed(plan_seed, i, Phase::Transfer),
-                &mut free,
-            )
-            .map_err(|e| fail(Phase::Transfer, e.to_string()))?;
-            current = above_place;
-            motions.push(cell.timed(Phase::Transfer, path).map_err(|e| fail(Phase::Transfer, e))?);
+            let (phase, s) = (Phase::Transfer, seed(plan_seed, i, Phase::Transfer));
+            run(phase, &|q| cell.transfer(phase, q, &above_place, "above the place", &empty_world, Some(&held), s))?;
         }
         // descend-place: down onto its support.
         if wanted(Phase::DescendPlace) {
-            let down = line(&cell.arm, &current, &place_flange, &cell.limits, &cell.line, &mut |q| {
-                cell.why_not_free(q, &empty_world, Some(&held))
-            })
-            .map_err(|e| fail(Phase::DescendPlace, e.to_string()))?;
-            current = *down.last().unwrap_or(&current);
-            motions.push(cell.timed(Phase::DescendPlace, down).map_err(|e| fail(Phase::DescendPlace, e))?);
+            let phase = Phase::DescendPlace;
+            run(phase, &|q| cell.straight(phase, q, &place_flange, &empty_world, Some(&held)))?;
         }
         if wanted(Phase::Release) {
-            motions.push(Motion::Gripper { phase: Phase::Release, close: false, width: grasp.opening_m });
+            run(Phase::Release, &gripper(Phase::Release, false, grasp.opening_m))?;
         }
         // retreat: straight up, the primitive now part of what is built.
         if wanted(Phase::Retreat) {
-            let up = line(&cell.arm, &current, &cell.raised(&place_flange), &cell.limits, &cell.line, &mut |q| {
-                cell.why_not_free(q, &after, None)
-            })
-            .map_err(|e| fail(Phase::Retreat, e.to_string()))?;
-            current = *up.last().unwrap_or(&current);
-            motions.push(cell.timed(Phase::Retreat, up).map_err(|e| fail(Phase::Retreat, e))?);
+            run(Phase::Retreat, &|q| cell.straight(Phase::Retreat, q, &above_place, &after, None))?;
         }
         steps.push(StepMotions { step: i, object, motions });
     }

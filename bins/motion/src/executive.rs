@@ -165,6 +165,8 @@ pub struct Executive {
     waiting: Option<(Plan, Scene)>,
     /// Plans refused before any motion, not to be tried again.
     rejected: Vec<ContentId>,
+    /// Plans the journal says ended, whose ending this run has reported.
+    told: Vec<ContentId>,
     robot: Option<(RobotState, Instant)>,
     in_flight: Option<InFlight>,
     next_id: u64,
@@ -184,6 +186,7 @@ impl Executive {
             pause_requested: false,
             waiting: None,
             rejected: Vec::new(),
+            told: Vec::new(),
             robot: None,
             in_flight: None,
             next_id: first_id.max(1),
@@ -231,7 +234,17 @@ impl Executive {
             return Ok(());
         }
         if let Some(ending) = self.journal.progress(id).ended {
-            tracing::info!("plan {id} was built already ({ending:?}); not building it again");
+            // Said once per run, so that whoever waits for this plan hears how it ended.
+            if !self.told.contains(&id) {
+                self.told.push(id);
+                tracing::info!("plan {id} was built already ({ending:?}); not building it again");
+                let (outcome, detail) = match ending {
+                    Ending::Done => (Outcome::BuildDone, "built already, as the journal says; not built again"),
+                    Ending::Cancelled => (Outcome::Cancelled, "cancelled before, as the journal says; not built again"),
+                };
+                let last = plan.steps.len().saturating_sub(1);
+                self.report(out, &plan, last, Phase::Retreat, outcome, detail.into());
+            }
             return Ok(());
         }
         if let Some(b) = &self.build {

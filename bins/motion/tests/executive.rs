@@ -156,9 +156,16 @@ fn a_build_goes_phase_by_phase_one_command_at_a_time_and_is_journalled() {
     assert_eq!(f.robot.state.q, f.cell.home);
     let ids: Vec<u64> = run.commands.iter().map(|c| c.id.0).collect();
     assert!(ids.windows(2).all(|w| w[1] > w[0]), "ids increase");
-    // The same plan again is not built twice.
+    // The same plan again is not built twice, and says so once, even from a restarted
+    // executive reading the journal.
     let out = f.start(&mut exec);
     assert!(out.commands.is_empty() && exec.building().is_none());
+    assert!(out.progress.iter().any(|e| e.outcome == Outcome::BuildDone && e.detail.contains("built already")));
+    assert!(f.start(&mut exec).progress.is_empty(), "said once");
+    let mut restarted = f.executive();
+    let out = f.start(&mut restarted);
+    assert!(out.commands.is_empty());
+    assert!(out.progress.iter().any(|e| e.outcome == Outcome::BuildDone && e.detail.contains("built already")));
 }
 
 #[test]
