@@ -93,14 +93,6 @@ impl Sim {
         }
     }
 
-    pub fn q(&self) -> Joints {
-        self.q
-    }
-
-    pub fn clock(&self) -> f64 {
-        self.clock
-    }
-
     fn flange(&self) -> Isometry3<f64> {
         self.arm.forward(&self.q)
     }

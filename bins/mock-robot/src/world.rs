@@ -110,10 +110,6 @@ impl World {
         self.prims.iter().position(|p| p.at != Where::Held && p.contains(tcp, CONTACT_M))
     }
 
-    pub fn held(&self) -> Option<usize> {
-        self.prims.iter().position(|p| p.at == Where::Held)
-    }
-
     /// Attaches primitive `i`; returns its pose in the flange frame.
     pub fn attach(&mut self, i: usize, flange: &Isometry3<f64>) -> Isometry3<f64> {
         self.prims[i].at = Where::Held;

@@ -205,10 +205,6 @@ impl Journal {
             })
             .collect()
     }
-
-    pub fn path(&self) -> &Path {
-        &self.path
-    }
 }
 
 #[cfg(test)]
