@@ -17,6 +17,7 @@ use copycell_messages::SupervisorMsg;
 use copycell_model::execution::Phase;
 use copycell_model::{Plan, ProcessStatus};
 use copycell_planner::suite;
+use copycell_sim_world::{BuildReport, WORLD_FILE, World};
 use copycell_transport::Subscriber;
 use copycell_transport::channels::SUPERVISOR;
 
@@ -77,18 +78,11 @@ fn check_build(cell: &TestCell, what: &str) {
     let state = cell.config.state_dir();
     let plan = Plan::from_json_str(&std::fs::read_to_string(state.join("build-plan.json")).unwrap()).unwrap();
     let id = plan.id().to_string();
-    let world: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(state.join("mock-world.json")).unwrap()).unwrap();
-    let offset = cell.config.build_area.offset();
-    for step in &plan.steps {
-        let p = world["primitives"].as_array().unwrap().iter().find(|p| p["id"] == step.object.as_str()).unwrap();
-        assert_eq!(p["at"], "placed", "{what}: {} is not placed: {p}", step.object);
-        assert_eq!(p["picks"], 1, "{what}: {} picked {} times", step.object, p["picks"]);
-        let at: Vec<f64> = p["pose"]["position"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
-        let want = step.place.position() + offset;
-        let error = ((at[0] - want.x).powi(2) + (at[1] - want.y).powi(2) + (at[2] - want.z).powi(2)).sqrt();
-        assert!(error < 0.002, "{what}: {} ends {:.1} mm from its place", step.object, error * 1e3);
-    }
+    let world = World::load(&state.join(WORLD_FILE)).unwrap();
+    let report = BuildReport::compare(&plan, &world, cell.config.build_area.offset());
+    assert_eq!(report.faults(), Vec::<String>::new(), "{what}");
+    let max = report.max_error_m().unwrap();
+    assert!(max < 0.002, "{what}: a primitive ends {:.1} mm from its place", max * 1e3);
     let journal = std::fs::read_to_string(state.join("journal")).unwrap();
     let lines: Vec<&str> = journal.lines().filter(|l| l.starts_with(&id)).collect();
     for k in 0..plan.steps.len() {

@@ -6,8 +6,10 @@
 //!   logs ([`log_sink`]).
 //! - [`scene_input`]: `--scene`, checked and dropped into the inbox.
 //! - [`once`]: when a `--once` run is over, and with which exit code.
+//! - [`build_summary`]: what was planned, built and measured, printed when a build ends.
 //! - [`operator`]: the replies to `pause|resume|cancel|recover|stop`.
 
+pub mod build_summary;
 pub mod log_sink;
 pub mod once;
 pub mod operator;

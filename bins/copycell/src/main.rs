@@ -9,16 +9,17 @@ use std::time::{Duration, Instant};
 
 use clap::{Args, Parser, Subcommand};
 use copycell_config::{CellConfig, Overrides};
-use copycell_messages::{ExecutionMsg, PlanMsg, SceneMsg, SupervisorMsg};
-use copycell_model::{ContentId, ControlCommand};
+use copycell_messages::{ExecutionMsg, Message, PlanMsg, RobotStateMsg, SceneMsg, SupervisorMsg, monotonic_ns};
+use copycell_model::{ContentId, ControlCommand, Outcome};
 use copycell_process::{default_config_path, exit, init_logging};
+use copycell_supervisor::build_summary::{self, BuildSummary, Timeline};
 use copycell_supervisor::once::{Finish, LastStage, OnceWatch};
 use copycell_supervisor::operator;
 use copycell_supervisor::process_spec::{binary_dir, cell_processes, runnable};
 use copycell_supervisor::restart_policy::RestartPolicy;
 use copycell_supervisor::scene_input::{self, SceneInputError};
 use copycell_supervisor::supervisor::{Event, LaunchSettings, Supervisor};
-use copycell_transport::channels::{EXECUTION, PLAN, SCENE, SUPERVISOR};
+use copycell_transport::channels::{EXECUTION, PLAN, ROBOT_STATE, SCENE, SUPERVISOR};
 use copycell_transport::waitset::CallbackProgression;
 use copycell_transport::{
     CellNode, IceoryxConfig, SignalHandling, Subscriber, TransportError, cleanup, iceoryx2_config,
@@ -196,6 +197,7 @@ fn up(args: UpArgs) -> ExitCode {
             return ExitCode::from(exit::FAILED);
         }
     };
+    let queued_ns = monotonic_ns();
     if let Some(p) = &prepared {
         say(&format!(
             "scene `{}` ({}): {} layout primitives, {} detections, queued in the inbox",
@@ -252,7 +254,11 @@ fn up(args: UpArgs) -> ExitCode {
         OnceWatch::new(p.id, last_stage, rejected, Instant::now() + Duration::from_secs(args.once_timeout_s))
     });
 
-    let finish = supervise(&mut sup, &ice, &stop, once);
+    let mut timeline = Timeline::default();
+    if let Some(p) = &prepared {
+        timeline.queued(p.id, queued_ns);
+    }
+    let finish = supervise(&mut sup, &ice, &stop, once, Summaries { config: &config, timeline: timeline.into() });
     say("stopping the cell");
     sup.stop_all(
         Duration::from_millis(config.restart.stop_grace_ms),
@@ -284,6 +290,7 @@ fn supervise(
     ice: &IceoryxConfig,
     stop: &AtomicBool,
     mut once: Option<OnceWatch>,
+    summaries: Summaries,
 ) -> Result<Option<Finish>, TransportError> {
     let node = CellNode::new(SUPERVISOR_NODE, ice, SignalHandling::Own)?;
     let mut table = node.publisher(&SUPERVISOR)?;
@@ -291,7 +298,10 @@ fn supervise(
         scenes: node.subscriber(&SCENE)?,
         plans: node.subscriber(&PLAN)?,
         executions: node.subscriber(&EXECUTION)?,
+        // Read only when a build ends, for the robot side's command delivery figures.
+        states: node.subscriber(&ROBOT_STATE)?,
         seen_scene: std::cell::Cell::new(None),
+        summaries,
     };
     let waitset = node.waitset()?;
     let _g = [
@@ -347,17 +357,55 @@ fn supervise(
 }
 
 /// What the supervisor follows of the pipeline, to print progress and end `--once` runs.
-struct Pipeline {
+struct Pipeline<'a> {
     scenes: Subscriber<SceneMsg>,
     plans: Subscriber<PlanMsg>,
     executions: Subscriber<ExecutionMsg>,
+    states: Subscriber<RobotStateMsg>,
     seen_scene: std::cell::Cell<Option<ContentId>>,
+    summaries: Summaries<'a>,
 }
 
-impl Pipeline {
+/// What the build summaries need.
+struct Summaries<'a> {
+    config: &'a CellConfig,
+    timeline: std::cell::RefCell<Timeline>,
+}
+
+impl Summaries<'_> {
+    /// Prints the summary of the build of `plan_id`, which just ended, and writes its picture.
+    fn print(&self, plan_id: ContentId, states: &Subscriber<RobotStateMsg>) {
+        let config = self.config;
+        let state_dir = config.state_dir();
+        let (plan, scene) = match build_summary::stored_build(&state_dir, plan_id) {
+            Ok(b) => b,
+            Err(e) => {
+                say(&format!("no build summary: {e}"));
+                return;
+            }
+        };
+        let simulated = config.robot.backend != copycell_config::Backend::Ur;
+        let built = simulated.then(|| build_summary::simulated_world(&state_dir)).flatten().map(|world| {
+            let settings = copycell_planner::Settings::from_config(config);
+            build_summary::built(&scene, &plan, &world, config.build_area.offset(), &settings)
+        });
+        let mut summary = BuildSummary::new(plan_id, &scene, plan, built);
+        summary.latency = self.timeline.borrow().latency(plan_id);
+        summary.delivery = states.latest().ok().flatten().map(|m| m.command_delivery);
+        if let Err(e) = summary.write_picture(&scene, &config.builds_dir()) {
+            say(&format!("cannot write the picture in {}: {e}", config.builds_dir().display()));
+        }
+        for line in summary.lines() {
+            say(&line);
+        }
+    }
+}
+
+impl Pipeline<'_> {
     fn follow(&self, once: &mut Option<OnceWatch>) -> Result<Option<Finish>, TransportError> {
         while let Some(m) = self.scenes.receive()? {
             let id = m.scene_id();
+            self.summaries.timeline.borrow_mut().scene(id, m.header().stamp_ns);
             if self.seen_scene.replace(Some(id)) == Some(id) {
                 continue;
             }
@@ -374,6 +422,7 @@ impl Pipeline {
         }
         while let Some(m) = self.plans.receive()? {
             let Ok(plan) = m.to_domain() else { continue };
+            self.summaries.timeline.borrow_mut().plan(m.plan_id(), plan.scene_id, m.header().stamp_ns);
             say(&format!(
                 "plan {} for scene {}: {:?}, {} steps, {} rollouts, {:.1} ms",
                 m.plan_id(),
@@ -389,8 +438,15 @@ impl Pipeline {
         }
         while let Some(m) = self.executions.receive()? {
             let Ok(e) = m.to_domain() else { continue };
-            if e.outcome != copycell_model::Outcome::Started {
-                say(&e.to_string());
+            match e.outcome {
+                Outcome::Started => {
+                    self.summaries.timeline.borrow_mut().command_started(e.plan_id, m.header().stamp_ns)
+                }
+                Outcome::BuildDone => {
+                    say(&e.to_string());
+                    self.summaries.print(e.plan_id, &self.states);
+                }
+                _ => say(&e.to_string()),
             }
             if let Some(f) = once.as_mut().and_then(|w| w.on_execution(&e)) {
                 return Ok(Some(f));

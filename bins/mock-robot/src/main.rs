@@ -1,6 +1,7 @@
 //! `mock-robot run`: the cell's robot side without a robot. It reads commands on
 //! `cell/robot/command`, runs the simulation at `[robot] time_scale` times real time, and
-//! publishes `cell/robot/state` at 125 Hz.
+//! publishes `cell/robot/state` at 125 Hz. Before each build's first command it lays out the
+//! primitives of the build motion stored, as the cell's operator would.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -9,13 +10,13 @@ use std::time::{Duration, Instant};
 use clap::{Parser, Subcommand};
 use copycell_config::CellConfig;
 use copycell_kinematics::{Arm, Joints};
-use copycell_messages::{Message, RobotCommandMsg, RobotStateMsg, SceneMsg};
+use copycell_messages::{CommandDelivery, Message, RobotCommandMsg, RobotStateMsg};
 use copycell_mock_robot::sim::{Event, Faults, Settings, Sim};
 use copycell_mock_robot::state_faults::StateFaults;
-use copycell_mock_robot::world::World;
 use copycell_model::{ControlCommand, ControlOutcome};
 use copycell_process::{default_config_path, exit, init_logging, load_config};
-use copycell_transport::channels::{ROBOT_COMMAND, ROBOT_STATE, SCENE};
+use copycell_sim_world::{BUILD_SCENE_FILE, BuildLayout, HandEvent, WORLD_FILE, World};
+use copycell_transport::channels::{ROBOT_COMMAND, ROBOT_STATE};
 use copycell_transport::waitset::{self, CallbackProgression};
 use copycell_transport::{CellNode, IceoryxConfig, SignalHandling, TransportError, iceoryx2_config};
 
@@ -77,7 +78,8 @@ fn main() -> ExitCode {
             return ExitCode::from(exit::BAD_INPUT);
         }
     };
-    let world_file = config.state_dir().join("mock-world.json");
+    let world_file = config.state_dir().join(WORLD_FILE);
+    let layout = BuildLayout::new(config.state_dir().join(BUILD_SCENE_FILE));
     let world = World::load(&world_file).unwrap_or_default();
     let mut sim = Sim::new(
         Arm::of(config.robot.model),
@@ -90,7 +92,7 @@ fn main() -> ExitCode {
         config.robot.model,
         world_file.display()
     );
-    match serve(&mut sim, state_faults, &ice, scale, &world_file) {
+    match serve(&mut sim, layout, state_faults, &ice, scale, &world_file) {
         Ok(()) => ExitCode::from(exit::OK),
         Err(e) => {
             tracing::error!("{e}");
@@ -111,6 +113,7 @@ fn settings(config: &CellConfig, faults: Faults) -> Settings {
 
 fn serve(
     sim: &mut Sim,
+    mut layout: BuildLayout,
     mut faults: StateFaults,
     ice: &IceoryxConfig,
     scale: f64,
@@ -118,7 +121,6 @@ fn serve(
 ) -> Result<(), TransportError> {
     let node = CellNode::new("mock-robot", ice, SignalHandling::Iceoryx2)?;
     let commands = node.subscriber(&ROBOT_COMMAND)?;
-    let scenes = node.subscriber(&SCENE)?;
     let mut states = node.publisher(&ROBOT_STATE)?;
     let control = node.control_server()?;
     let waitset = node.waitset()?;
@@ -129,25 +131,26 @@ fn serve(
     // The simulated time of the last save of the world.
     let mut saved = 0.0;
     let mut failure = None;
+    // How fast the commands reached the mock, reported with the state.
+    let mut delivery = CommandDelivery::default();
     let result = waitset.wait_and_process(|id| {
-        // Scenes on every wake-up: a late subscriber's history sample comes unannounced.
         let mut changed = false;
-        while let Ok(Some(m)) = scenes.receive() {
-            match m.to_domain() {
-                Ok(scene) => {
-                    let before = sim.world.prims.len();
-                    sim.world.add_layout(&scene);
-                    changed |= sim.world.prims.len() != before;
-                }
-                Err(e) => tracing::error!("rejecting a {} message: {e}", SceneMsg::KIND),
-            }
-        }
         loop {
             match commands.receive() {
-                Ok(Some(m)) => match m.to_domain() {
-                    Ok(command) => sim.command(command),
-                    Err(e) => tracing::error!("rejecting a {} message: {e}", RobotCommandMsg::KIND),
-                },
+                Ok(Some(m)) => {
+                    delivery.record(m.latency_ns);
+                    match m.to_domain() {
+                        Ok(command) => {
+                            // A new build's first command finds its primitives laid out.
+                            if let Some(l) = layout.follow(&mut sim.world) {
+                                tracing::info!("{l}");
+                                changed = true;
+                            }
+                            sim.command(command);
+                        }
+                        Err(e) => tracing::error!("rejecting a {} message: {e}", RobotCommandMsg::KIND),
+                    }
+                }
                 Ok(None) => break,
                 Err(e) => {
                     tracing::error!("{e}");
@@ -170,13 +173,15 @@ fn serve(
         let was_moving = sim.moving();
         for event in sim.advance(now.duration_since(last).as_secs_f64() * scale) {
             match &event {
-                Event::Dropped(id) => tracing::warn!("`{id}` released with nothing under its centre of mass: dropped"),
-                Event::ClosedOnNothing => tracing::warn!("the gripper closed on nothing"),
+                Event::Hand(HandEvent::Dropped(id)) => {
+                    tracing::warn!("`{id}` released with nothing under its centre of mass: dropped")
+                }
+                Event::Hand(HandEvent::ClosedOnNothing) => tracing::warn!("the gripper closed on nothing"),
                 Event::ProtectiveStop => tracing::warn!("injected protective stop"),
-                Event::Grasped(id) => tracing::info!("grasped `{id}`"),
-                Event::Placed(id) => tracing::info!("placed `{id}`"),
+                Event::Hand(HandEvent::Grasped(id)) => tracing::info!("grasped `{id}`"),
+                Event::Hand(HandEvent::Placed(id)) => tracing::info!("placed `{id}`"),
             }
-            changed |= matches!(event, Event::Placed(_) | Event::Dropped(_) | Event::Grasped(_));
+            changed |= matches!(event, Event::Hand(_));
         }
         last = now;
         // On every change, when a command ends, and while moving every ARM_SAVE of simulated
@@ -193,6 +198,7 @@ fn serve(
             for state in faults.due(now) {
                 if let Err(e) = states.publish(|m: &mut RobotStateMsg| {
                     m.fill(&state);
+                    m.command_delivery = delivery;
                     Ok::<_, copycell_messages::MessageError>(())
                 }) {
                     tracing::error!("{e}");

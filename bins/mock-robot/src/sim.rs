@@ -9,9 +9,8 @@ use copycell_model::{
     CommandId, CommandKind, CommandState, GripperState, JointPath, PATH_START_TOLERANCE_RAD, PathLimits, Pose,
     RobotCommand, RobotMode, RobotState, SafetyMode,
 };
-use nalgebra::{Isometry3, Translation3};
-
-use crate::world::{ArmState, Released, World};
+use copycell_sim_world::{ArmState, Hand, HandEvent, World};
+use nalgebra::Isometry3;
 
 /// Faults injected for tests.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -33,13 +32,10 @@ pub struct Settings {
     pub faults: Faults,
 }
 
-/// Something that happened to a primitive, for the log.
+/// Something that happened, for the log.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Event {
-    Grasped(String),
-    ClosedOnNothing,
-    Placed(String),
-    Dropped(String),
+    Hand(HandEvent),
     ProtectiveStop,
 }
 
@@ -55,8 +51,7 @@ pub struct Sim {
     q: Joints,
     qd: Joints,
     width: f64,
-    /// The held primitive and its pose in the flange frame.
-    holding: Option<(usize, Isometry3<f64>)>,
+    hand: Hand,
     active: Option<(CommandId, Active)>,
     last: Option<CommandId>,
     command_state: CommandState,
@@ -73,6 +68,7 @@ impl Sim {
             Some(a) => (Joints::from(a.q), a.gripper_width_m),
             None => (q, settings.stroke_m),
         };
+        let hand = Hand::new(settings.tcp_offset_m);
         let mut sim = Sim {
             arm,
             settings,
@@ -80,7 +76,7 @@ impl Sim {
             q,
             qd: Joints::zeros(),
             width,
-            holding: None,
+            hand,
             active: None,
             last: None,
             command_state: CommandState::None,
@@ -88,10 +84,8 @@ impl Sim {
             clock: 0.0,
             stop_fired: false,
         };
-        if let Some(i) = sim.world.prims.iter().position(|p| p.at == crate::world::Where::Held) {
-            let flange = sim.flange();
-            sim.holding = Some((i, flange.inverse() * sim.world.prims[i].pose));
-        }
+        let flange = sim.flange();
+        sim.hand.resume(&sim.world, &flange);
         sim
     }
 
@@ -220,36 +214,20 @@ impl Sim {
             }
             None => {}
         }
-        if let Some((i, in_flange)) = self.holding {
-            let flange = self.flange();
-            self.world.carry(i, &flange, &in_flange);
-        }
+        let flange = self.flange();
+        self.hand.carry(&mut self.world, &flange);
         events
     }
 
     /// The fingers reached their target: attach what is between them, or let go.
     fn gripped(&mut self, closed: bool, events: &mut Vec<Event>) {
-        let flange = self.flange();
-        if closed {
-            if self.holding.is_some() {
-                return;
-            }
-            let tcp = (flange * Translation3::new(0.0, 0.0, self.settings.tcp_offset_m)).translation.vector;
-            match self.world.under_fingers(&tcp) {
-                Some(i) => {
-                    let in_flange = self.world.attach(i, &flange);
-                    self.holding = Some((i, in_flange));
-                    events.push(Event::Grasped(self.world.prims[i].id.to_string()));
-                }
-                None => events.push(Event::ClosedOnNothing),
-            }
-        } else if let Some((i, _)) = self.holding.take() {
-            let id = self.world.prims[i].id.to_string();
-            events.push(match self.world.release(i) {
-                Released::Placed => Event::Placed(id),
-                Released::Dropped => Event::Dropped(id),
-            });
-        }
+        let event = if closed {
+            let flange = self.flange();
+            self.hand.close(&mut self.world, &flange)
+        } else {
+            self.hand.open(&mut self.world)
+        };
+        events.extend(event.map(Event::Hand));
     }
 
     pub fn state(&self) -> RobotState {
@@ -257,7 +235,7 @@ impl Sim {
             q: self.q,
             qd: self.qd,
             tcp: Pose(self.flange()),
-            gripper: GripperState { width_m: self.width, holding: self.holding.is_some() },
+            gripper: GripperState { width_m: self.width, holding: self.hand.holding().is_some() },
             robot_mode: RobotMode::Running,
             safety_mode: self.safety,
             program_running: true,

@@ -10,6 +10,7 @@ use cell_harness::{TestCell, wait_for};
 use copycell_messages::{PlanMsg, SceneMsg};
 use copycell_model::execution::Outcome;
 use copycell_planner::suite;
+use copycell_sim_world::{BuildReport, WORLD_FILE, World};
 use copycell_transport::channels::{EXECUTION, PLAN, SCENE};
 
 #[test]
@@ -43,16 +44,8 @@ fn motion_builds_a_plan_on_the_mock_and_every_primitive_ends_on_its_place() {
         None
     });
     assert_eq!(done.plan_id, plan.id());
-    let world: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(cell.config.state_dir().join("mock-world.json")).unwrap())
-            .unwrap();
-    let offset = cell.config.build_area.offset();
-    for step in &plan.steps {
-        let p = world["primitives"].as_array().unwrap().iter().find(|p| p["id"] == step.object.as_str()).unwrap();
-        assert_eq!(p["at"], "placed", "{}", step.object);
-        let at: Vec<f64> = p["pose"]["position"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
-        let want = step.place.position() + offset;
-        let error = ((at[0] - want.x).powi(2) + (at[1] - want.y).powi(2) + (at[2] - want.z).powi(2)).sqrt();
-        assert!(error < 0.002, "{} ends {:.1} mm from its place", step.object, error * 1e3);
-    }
+    let world = World::load(&cell.config.state_dir().join(WORLD_FILE)).unwrap();
+    let report = BuildReport::compare(&plan, &world, cell.config.build_area.offset());
+    assert_eq!(report.faults(), Vec::<String>::new());
+    assert!(report.max_error_m().unwrap() < 0.002, "{report}");
 }

@@ -5,9 +5,9 @@
 
 use copycell_kinematics::{Arm, Joints};
 use copycell_mock_robot::sim::{Event, Faults, Settings, Sim};
-use copycell_mock_robot::world::{Where, World};
 use copycell_model::{CommandId, CommandKind, CommandState, JointPath, PathLimits, RobotCommand, SafetyMode};
 use copycell_planner::suite;
+use copycell_sim_world::{HandEvent, SimPrimitive, Where, World};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 
 use std::f64::consts::FRAC_PI_2;
@@ -51,7 +51,7 @@ fn run(sim: &mut Sim, seconds: f64) -> Vec<Event> {
 }
 
 /// The arm, tool down, with the point between its fingertips 1 cm under `p`'s top.
-fn fingertips_in(p: &copycell_mock_robot::world::SimPrimitive, near: &Joints) -> Joints {
+fn fingertips_in(p: &SimPrimitive, near: &Joints) -> Joints {
     let top = p.pose.translation.vector + Vector3::new(0.0, 0.0, p.size.z / 2.0 - 0.01);
     let down = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI);
     let flange = Isometry3::from_parts(Translation3::from(top), down) * Translation3::new(0.0, 0.0, -TCP);
@@ -87,8 +87,7 @@ fn a_path_is_followed_to_its_goal_and_one_beyond_a_limit_is_refused() {
 #[test]
 fn a_grasp_attaches_the_primitive_under_the_fingers_and_a_release_places_or_drops_it() {
     let a = suite::paper_structures().swap_remove(0);
-    let mut world = World::default();
-    world.add_layout(&a.synth.scene);
+    let world = World::laid_out(&a.synth.scene);
     let home = Joints::from(HOME);
     // Put the fingertips inside the first layout primitive: the arm where IK says.
     let target = world.prims[0].clone();
@@ -96,7 +95,7 @@ fn a_grasp_attaches_the_primitive_under_the_fingers_and_a_release_places_or_drop
     let mut sim = Sim::new(Arm::UR5, settings(Faults::default()), q, world);
     sim.command(RobotCommand { id: CommandId(1), kind: CommandKind::Gripper { width_m: 0.03, force_n: 20.0 } });
     let events = run(&mut sim, 1.0);
-    assert_eq!(events, [Event::Grasped(target.id.to_string())]);
+    assert_eq!(events, [Event::Hand(HandEvent::Grasped(target.id))]);
     assert!(sim.state().gripper.holding);
     assert_eq!(sim.world.prims[0].at, Where::Held);
     // Lifted (the shoulder turned) and released in the air: dropped.
@@ -106,7 +105,7 @@ fn a_grasp_attaches_the_primitive_under_the_fingers_and_a_release_places_or_drop
     assert!(moved > 0.05, "the held primitive moves with the flange: {moved}");
     sim.command(RobotCommand { id: CommandId(3), kind: CommandKind::Gripper { width_m: 0.05, force_n: 20.0 } });
     let events = run(&mut sim, 1.0);
-    assert_eq!(events, [Event::Dropped(target.id.to_string())]);
+    assert_eq!(events, [Event::Hand(HandEvent::Dropped(target.id))]);
     assert!(!sim.state().gripper.holding);
     // Grasp the next one where it lies and let go at once: it stays placed on the table.
     let next = sim.world.prims[1].clone();
@@ -115,11 +114,11 @@ fn a_grasp_attaches_the_primitive_under_the_fingers_and_a_release_places_or_drop
     sim.command(RobotCommand { id: CommandId(4), kind: CommandKind::Gripper { width_m: 0.03, force_n: 20.0 } });
     run(&mut sim, 1.0);
     sim.command(RobotCommand { id: CommandId(5), kind: CommandKind::Gripper { width_m: 0.05, force_n: 20.0 } });
-    assert_eq!(run(&mut sim, 1.0), [Event::Placed(next.id.to_string())]);
+    assert_eq!(run(&mut sim, 1.0), [Event::Hand(HandEvent::Placed(next.id))]);
     // Closing where nothing is: the gripper holds nothing.
     let mut empty = Sim::new(Arm::UR5, settings(Faults::default()), home, World::default());
     empty.command(RobotCommand { id: CommandId(6), kind: CommandKind::Gripper { width_m: 0.03, force_n: 20.0 } });
-    assert_eq!(run(&mut empty, 1.0), [Event::ClosedOnNothing]);
+    assert_eq!(run(&mut empty, 1.0), [Event::Hand(HandEvent::ClosedOnNothing)]);
     assert!(!empty.state().gripper.holding);
 }
 
@@ -148,8 +147,7 @@ fn a_protective_stop_fails_the_command_and_refuses_motion_until_recovered() {
 #[test]
 fn the_world_file_reads_back_and_a_primitive_held_at_a_crash_counts_as_dropped() {
     let a = suite::paper_structures().swap_remove(0);
-    let mut world = World::default();
-    world.add_layout(&a.synth.scene);
+    let mut world = World::laid_out(&a.synth.scene);
     world.prims[1].at = Where::Held;
     let path = std::env::temp_dir().join(format!("copycell-mock-world-{}.json", std::process::id()));
     world.save(&path).unwrap();
@@ -170,8 +168,7 @@ proptest::proptest! {
         std::fs::write(&path, &bytes).unwrap();
         let _ = World::load(&path);
         let a = suite::paper_structures().swap_remove(0);
-        let mut world = World::default();
-        world.add_layout(&a.synth.scene);
+        let world = World::laid_out(&a.synth.scene);
         let text = serde_json::to_string(&world.to_json()).unwrap();
         std::fs::write(&path, &text.as_bytes()[..cut.min(text.len())]).unwrap();
         let _ = World::load(&path);

@@ -42,6 +42,31 @@ pub fn verify(scene: &Scene, plan: &Plan, settings: &Settings) -> Result<(), Fla
         return Ok(());
     }
     let problem = Problem::new(scene, settings).map_err(|e| Flaw::Scene(e.to_string()))?;
+    let (state, centers) = replay(&problem, plan, true)?;
+    if let Some(p) = problem.prims.iter().enumerate().find(|(i, _)| !state.is_placed(*i as u8)) {
+        return Err(Flaw::Unused(p.1.id));
+    }
+    let placement = Placement { centers, order: (0..plan.steps.len()).collect(), solves: 0 };
+    if let Some(sep) = separations(&problem, settings, &state, &placement).first() {
+        let d = sep.options[0].1;
+        return Err(Flaw::Collision { a: problem.prims[d.i as usize].id, b: problem.prims[d.j as usize].id });
+    }
+    match stability::check(
+        &problem,
+        &state,
+        &placement,
+        settings.planner.friction,
+        settings.planner.stability_margin_m,
+        settings.planner.check_prefixes,
+    ) {
+        Stability::Stands => Ok(()),
+        Stability::Falls { steps } => Err(Flaw::Falls(steps)),
+    }
+}
+
+/// The STRIPS state the plan's steps build, and each primitive's planned centre; with
+/// `heights`, each step's height must follow from its supports.
+fn replay(problem: &Problem, plan: &Plan, heights: bool) -> Result<(State, Vec<Vector3<f64>>), Flaw> {
     let index = |id: &Name| problem.prims.iter().position(|p| p.id == *id).map(|i| i as u8);
     let mut state = State::new();
     let mut centers = vec![Vector3::zeros(); problem.n()];
@@ -63,30 +88,29 @@ pub fn verify(scene: &Scene, plan: &Plan, settings: &Settings) -> Result<(), Fla
             (operator, list) => return Err(Flaw::Supports { step, operator, count: list.len() }),
         };
         let action = Action { prim, target: None, rotated: s.rotated, support };
-        let expected = state.height_of(&problem, &action);
+        let expected = state.height_of(problem, &action);
         let z = s.place.position().z;
-        if (z - expected).abs() > 1e-6 {
+        if heights && (z - expected).abs() > 1e-6 {
             return Err(Flaw::Height { step, id: s.object, z, expected });
         }
-        state.apply(&problem, action);
+        state.apply(problem, action);
         centers[prim as usize] = s.place.position();
     }
-    if let Some(p) = problem.prims.iter().enumerate().find(|(i, _)| !state.is_placed(*i as u8)) {
-        return Err(Flaw::Unused(p.1.id));
+    Ok((state, centers))
+}
+
+/// Whether the structure built for `plan` stands, its primitives at `centres` (the plan's
+/// frame, in step order) rather than where the plan put them: the same exact static check,
+/// of the finished structure only, with no stability margin (what was built either stands or
+/// falls). The supports are the plan's; the heights are not checked.
+pub fn built_stands(scene: &Scene, plan: &Plan, centres: &[Vector3<f64>], settings: &Settings) -> Result<(), Flaw> {
+    let problem = Problem::new(scene, settings).map_err(|e| Flaw::Scene(e.to_string()))?;
+    let (state, mut centers) = replay(&problem, plan, false)?;
+    for (step, c) in state.steps.iter().zip(centres) {
+        centers[step.prim as usize] = *c;
     }
     let placement = Placement { centers, order: (0..plan.steps.len()).collect(), solves: 0 };
-    if let Some(sep) = separations(&problem, settings, &state, &placement).first() {
-        let d = sep.options[0].1;
-        return Err(Flaw::Collision { a: problem.prims[d.i as usize].id, b: problem.prims[d.j as usize].id });
-    }
-    match stability::check(
-        &problem,
-        &state,
-        &placement,
-        settings.planner.friction,
-        settings.planner.stability_margin_m,
-        settings.planner.check_prefixes,
-    ) {
+    match stability::check(&problem, &state, &placement, settings.planner.friction, 0.0, false) {
         Stability::Stands => Ok(()),
         Stability::Falls { steps } => Err(Flaw::Falls(steps)),
     }

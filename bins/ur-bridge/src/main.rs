@@ -14,7 +14,7 @@ use std::time::{Duration, Instant};
 
 use clap::{Parser, Subcommand};
 use copycell_config::{CellConfig, GripperIo};
-use copycell_messages::{Message, MessageError, RobotCommandMsg, RobotStateMsg};
+use copycell_messages::{CommandDelivery, Message, MessageError, RobotCommandMsg, RobotStateMsg};
 use copycell_model::{ControlCommand, ControlOutcome};
 use copycell_process::{default_config_path, exit, init_logging, load_config};
 use copycell_transport::channels::{ROBOT_COMMAND, ROBOT_STATE};
@@ -158,6 +158,7 @@ fn main() -> ExitCode {
             states: node.publisher(&ROBOT_STATE)?,
             control: node.control_server()?,
             maintained: Instant::now(),
+            delivery: CommandDelivery::default(),
         };
         let mut link: Option<Link> = None;
         let (mut backoff, mut next_try) = (FIRST_BACKOFF, Instant::now());
@@ -269,6 +270,8 @@ struct Ports {
     states: Publisher<RobotStateMsg>,
     control: ControlServer,
     maintained: Instant,
+    /// How fast the commands reached the bridge, reported with the state.
+    delivery: CommandDelivery,
 }
 
 impl Ports {
@@ -281,6 +284,7 @@ impl Ports {
         addresses: &Addresses,
     ) -> Result<(), TransportError> {
         while let Some(m) = self.commands.receive()? {
+            self.delivery.record(m.latency_ns);
             match m.to_domain() {
                 Ok(command) => {
                     if let Some(request) = bridge.command(command, reading) {
@@ -297,6 +301,7 @@ impl Ports {
         if let Some(state) = bridge.state(reading)
             && let Err(e) = self.states.publish(|m: &mut RobotStateMsg| {
                 m.fill(&state);
+                m.command_delivery = self.delivery;
                 Ok::<_, MessageError>(())
             })
         {

@@ -778,6 +778,10 @@ impl CellConfig {
     pub fn log_dir(&self) -> PathBuf {
         self.instance_dir().join("log")
     }
+    /// Each finished build's picture (`<plan id>.svg`).
+    pub fn builds_dir(&self) -> PathBuf {
+        self.instance_dir().join("builds")
+    }
 }
 
 impl JointLimits {

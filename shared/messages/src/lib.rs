@@ -43,7 +43,7 @@ pub use pose_msg::PoseMsg;
 pub use scene_msg::{
     CameraMsg, DetectionMsg, LayoutMsg, LibraryEntryMsg, MAX_DETECTIONS, MAX_LAYOUT, MAX_LIBRARY, SceneMsg,
 };
-pub use state_msg::RobotStateMsg;
+pub use state_msg::{CommandDelivery, RobotStateMsg};
 pub use supervisor_msg::{MAX_PROCESSES, ProcessMsg, SupervisorMsg};
 
 use iceoryx2::prelude::ZeroCopySend;

@@ -1,4 +1,5 @@
-//! `cell/robot/state`: what the robot side reports at its control rate.
+//! `cell/robot/state`: what the robot side reports at its control rate, and how fast the
+//! commands it received reached it (measured where they arrive, from their header stamps).
 
 use bytemuck::Zeroable;
 use copycell_model::{CommandId, CommandState, GripperState, JointVector, RobotMode, RobotState, SafetyMode};
@@ -28,9 +29,40 @@ pub struct RobotStateMsg {
     pub reserved2: u32,
     /// The last command received, 0 if none.
     pub last_command_id: u64,
+    /// How fast commands reached this robot side since it started.
+    pub command_delivery: CommandDelivery,
 }
 
-message!(RobotStateMsg, version 1, "robot state");
+message!(RobotStateMsg, version 2, "robot state");
+
+/// The one-way delivery latency of the commands a robot side received, from the command's
+/// header stamp to its arrival (µs): a transport figure, kept by the robot side and reported
+/// with its state, so the cell can print it.
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend, Zeroable)]
+#[repr(C)]
+pub struct CommandDelivery {
+    pub count: u32,
+    pub last_us: u32,
+    pub max_us: u32,
+    pub reserved: u32,
+    /// The sum over every command, for the mean.
+    pub total_us: u64,
+}
+
+impl CommandDelivery {
+    /// One command arrived `latency_ns` after it was published.
+    pub fn record(&mut self, latency_ns: u64) {
+        let us = u32::try_from(latency_ns / 1000).unwrap_or(u32::MAX);
+        self.count = self.count.saturating_add(1);
+        self.last_us = us;
+        self.max_us = self.max_us.max(us);
+        self.total_us = self.total_us.saturating_add(u64::from(us));
+    }
+
+    pub fn mean_us(&self) -> Option<f64> {
+        (self.count > 0).then(|| self.total_us as f64 / f64::from(self.count))
+    }
+}
 
 impl RobotStateMsg {
     pub fn fill(&mut self, s: &RobotState) {
@@ -74,6 +106,18 @@ mod tests {
     use crate::testing::zeroed;
     use copycell_model::Pose;
     use nalgebra::{UnitQuaternion, Vector3};
+
+    #[test]
+    fn command_delivery_keeps_the_last_the_largest_and_the_mean() {
+        let mut d = CommandDelivery::default();
+        assert_eq!(d.mean_us(), None);
+        d.record(120_000);
+        d.record(40_999);
+        assert_eq!((d.count, d.last_us, d.max_us), (2, 40, 120));
+        assert_eq!(d.mean_us(), Some(80.0));
+        d.record(u64::MAX);
+        assert_eq!(d.max_us, u32::MAX);
+    }
 
     #[test]
     fn round_trip_is_exact() {

@@ -1,13 +1,14 @@
-//! The primitives the mock robot handles: where each one is, and whether it lies on the
+//! The primitives a simulated robot handles: where each one is, and whether it lies on the
 //! table as laid out, is held, was placed, or was dropped. A grasp attaches the primitive
 //! between the fingers; a release leaves it where it is, standing if something is under its
-//! centre of mass, dropped otherwise. The state is written to a file after every change, for
-//! end-to-end checks and so a restarted mock remembers what it built.
+//! centre of mass, dropped otherwise. The state is written to a file after every change
+//! (`copycell-mock-world/1`), for the cell's build report and end-to-end checks, and so a
+//! restarted mock remembers what it built.
 
 use std::path::Path;
 
 use copycell_config::durable::write_atomic;
-use copycell_model::{Name, Pose, Scene};
+use copycell_model::{ContentId, Name, Pose, Scene};
 use nalgebra::{Isometry3, Vector3};
 use serde_json::json;
 
@@ -26,7 +27,7 @@ pub enum Where {
 }
 
 impl Where {
-    fn name(self) -> &'static str {
+    pub fn name(self) -> &'static str {
         match self {
             Where::Table => "table",
             Where::Held => "held",
@@ -59,6 +60,13 @@ impl SimPrimitive {
         (0..3).all(|k| local[k].abs() <= self.size[k] / 2.0 + tolerance)
     }
 
+    /// The box's extent along the world direction `dir` (a unit vector), as fingers closing
+    /// along it meet it.
+    pub fn extent_along(&self, dir: &Vector3<f64>) -> f64 {
+        let r = self.pose.rotation.to_rotation_matrix();
+        (0..3).map(|k| r.matrix().column(k).dot(dir).abs() * self.size[k]).sum()
+    }
+
     /// The world-axis half extents (the primitives stay upright, yaw 0 or 90°).
     fn half(&self) -> Vector3<f64> {
         let r = self.pose.rotation.to_rotation_matrix();
@@ -77,6 +85,8 @@ impl SimPrimitive {
 
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct World {
+    /// The scene whose layout was put on the table (`None`: nothing laid out yet).
+    pub scene: Option<ContentId>,
     pub prims: Vec<SimPrimitive>,
     pub table_z: f64,
     /// Where the arm and the fingers were when the world was saved: a restarted mock starts
@@ -98,15 +108,12 @@ pub enum Released {
 }
 
 impl World {
-    /// Adds the scene's layout primitives the world does not hold yet, where the layout says.
-    pub fn add_layout(&mut self, scene: &Scene) {
-        self.table_z = scene.table_z;
+    /// A world with the scene's layout primitives on the table, where the layout says.
+    pub fn laid_out(scene: &Scene) -> World {
+        let mut world = World { scene: Some(scene.id()), table_z: scene.table_z, ..World::default() };
         for p in &scene.layout {
-            if self.prims.iter().any(|q| q.id == p.id) {
-                continue;
-            }
             let Some(t) = scene.library.get(p.type_name.as_str()) else { continue };
-            self.prims.push(SimPrimitive {
+            world.prims.push(SimPrimitive {
                 id: p.id,
                 type_name: p.type_name,
                 size: t.size,
@@ -115,6 +122,17 @@ impl World {
                 picks: 0,
             });
         }
+        world
+    }
+
+    /// The index of the primitive held, if one is.
+    pub fn held(&self) -> Option<usize> {
+        self.prims.iter().position(|p| p.at == Where::Held)
+    }
+
+    /// The primitive with layout id `id`.
+    pub fn get(&self, id: &Name) -> Option<&SimPrimitive> {
+        self.prims.iter().find(|p| p.id == *id)
     }
 
     /// The primitive not held whose box holds the point between the fingertips, if any.
@@ -180,7 +198,8 @@ impl World {
             })
             .collect();
         let arm = self.arm.map(|a| json!({"q": a.q, "gripper_width_m": a.gripper_width_m}));
-        json!({"format": "copycell-mock-world/1", "table_z": self.table_z, "primitives": prims, "arm": arm})
+        let scene = self.scene.map(|s| s.to_string());
+        json!({"format": "copycell-mock-world/1", "scene": scene, "table_z": self.table_z, "primitives": prims, "arm": arm})
     }
 
     pub fn save(&self, path: &Path) -> std::io::Result<()> {
@@ -194,6 +213,10 @@ impl World {
         let parsed = (|| -> Result<World, String> {
             let v: serde_json::Value = serde_json::from_str(&text).map_err(|e| e.to_string())?;
             let table_z = v["table_z"].as_f64().ok_or("no table_z")?;
+            let scene = match &v["scene"] {
+                serde_json::Value::Null => None,
+                s => Some(s.as_str().and_then(ContentId::parse).ok_or("scene is not a 16-hex-digit id")?),
+            };
             let mut prims = Vec::new();
             for (k, p) in v["primitives"].as_array().ok_or("no primitives")?.iter().enumerate() {
                 let field = |name: &str| p[name].as_str().ok_or(format!("primitives[{k}].{name} missing"));
@@ -229,7 +252,7 @@ impl World {
                     Some(ArmState { q, gripper_width_m })
                 }
             };
-            Ok(World { prims, table_z, arm })
+            Ok(World { scene, prims, table_z, arm })
         })();
         match parsed {
             Ok(w) => Some(w),

@@ -1,0 +1,382 @@
+//! What `copycell up` says when a build ends: how the plan was made (planning time,
+//! rollouts), what the camera saw and what the planner inferred, how far the built structure
+//! is from the plan and whether it stands, how long the pipeline took to its first robot
+//! command, how fast commands reached the robot side, and where the picture of the result is.
+//!
+//! The plan and its scene are the build motion stored (`state/build-plan.json`,
+//! `state/build-scene.json`). With a simulated robot side (`mock`, `ur-sim`) the built
+//! structure is its world file (`state/mock-world.json`); a real robot's is not observed,
+//! and the summary says so.
+
+use std::collections::HashMap;
+use std::fmt::{self, Write};
+use std::path::{Path, PathBuf};
+
+use copycell_config::durable::write_atomic;
+use copycell_messages::CommandDelivery;
+use copycell_model::{ContentId, Plan, Scene};
+use copycell_planner::{Settings, render, verify};
+use copycell_sim_world::{BUILD_SCENE_FILE, BuildReport, WORLD_FILE, Where, World};
+use nalgebra::Vector3;
+
+/// The file of the build's plan in `state/` (motion's `BuildStore`).
+pub const BUILD_PLAN_FILE: &str = "build-plan.json";
+
+#[derive(Debug, thiserror::Error)]
+pub enum SummaryError {
+    #[error("{path}: {reason}")]
+    File { path: PathBuf, reason: String },
+    #[error("{path}: holds plan {found}, not {wanted}")]
+    OtherPlan { path: PathBuf, found: ContentId, wanted: ContentId },
+}
+
+/// When each stage of the pipeline first published (`CLOCK_MONOTONIC`, ns), from the
+/// channels' header stamps.
+#[derive(Clone, Debug, Default)]
+pub struct Timeline {
+    /// Scenes queued by `copycell up --scene` itself.
+    queued: HashMap<ContentId, u64>,
+    scenes: HashMap<ContentId, u64>,
+    plans: HashMap<ContentId, (Option<ContentId>, u64)>,
+    /// Motion's first report of a command sent for the plan (sent right after it).
+    first_command: HashMap<ContentId, u64>,
+}
+
+impl Timeline {
+    pub fn queued(&mut self, scene: ContentId, at_ns: u64) {
+        self.queued.entry(scene).or_insert(at_ns);
+    }
+
+    pub fn scene(&mut self, scene: ContentId, stamp_ns: u64) {
+        self.scenes.entry(scene).or_insert(stamp_ns);
+    }
+
+    pub fn plan(&mut self, plan: ContentId, scene: Option<ContentId>, stamp_ns: u64) {
+        self.plans.entry(plan).or_insert((scene, stamp_ns));
+    }
+
+    /// A command started for `plan` (motion's `Started` report).
+    pub fn command_started(&mut self, plan: ContentId, stamp_ns: u64) {
+        self.first_command.entry(plan).or_insert(stamp_ns);
+    }
+
+    /// The pipeline's latency for `plan`, where the stamps are known.
+    pub fn latency(&self, plan: ContentId) -> Option<Latency> {
+        let &(scene, plan_ns) = self.plans.get(&plan)?;
+        let scene = scene?;
+        let scene_ns = *self.scenes.get(&scene)?;
+        let first_command_ns = *self.first_command.get(&plan)?;
+        Some(Latency { queued_ns: self.queued.get(&scene).copied(), scene_ns, plan_ns, first_command_ns })
+    }
+}
+
+/// The pipeline's stamps for one build (`CLOCK_MONOTONIC`, ns).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Latency {
+    /// The scene file queued into the inbox by `copycell up` (before the cell started).
+    pub queued_ns: Option<u64>,
+    pub scene_ns: u64,
+    pub plan_ns: u64,
+    pub first_command_ns: u64,
+}
+
+impl fmt::Display for Latency {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let ms = |from: u64, to: u64| to.saturating_sub(from) as f64 / 1e6;
+        match self.queued_ns {
+            Some(q) => write!(
+                f,
+                "scene queued → on cell/scene {:.0} ms (the cell starting included) → plan +{:.1} ms → first robot command +{:.1} ms; {:.0} ms in all",
+                ms(q, self.scene_ns),
+                ms(self.scene_ns, self.plan_ns),
+                ms(self.plan_ns, self.first_command_ns),
+                ms(q, self.first_command_ns)
+            ),
+            None => write!(
+                f,
+                "scene on cell/scene → plan +{:.1} ms → first robot command +{:.1} ms",
+                ms(self.scene_ns, self.plan_ns),
+                ms(self.plan_ns, self.first_command_ns)
+            ),
+        }
+    }
+}
+
+/// Whether what was built stands.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Standing {
+    Stands,
+    Falls(String),
+    /// A real robot: the built structure is not observed.
+    NotObserved,
+}
+
+/// The built structure, where a simulated robot side reports it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Built {
+    pub report: BuildReport,
+    pub standing: Standing,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct BuildSummary {
+    pub plan_id: ContentId,
+    pub scene_name: String,
+    pub plan: Plan,
+    pub detected: usize,
+    pub inferred: usize,
+    pub built: Option<Built>,
+    pub latency: Option<Latency>,
+    pub delivery: Option<CommandDelivery>,
+    pub picture: Option<PathBuf>,
+}
+
+fn read(path: &Path) -> Result<String, SummaryError> {
+    std::fs::read_to_string(path).map_err(|e| SummaryError::File { path: path.into(), reason: e.to_string() })
+}
+
+/// The stored build of `plan_id` in `state_dir`: its plan and scene.
+pub fn stored_build(state_dir: &Path, plan_id: ContentId) -> Result<(Plan, Scene), SummaryError> {
+    let plan_path = state_dir.join(BUILD_PLAN_FILE);
+    let plan = Plan::from_json_str(&read(&plan_path)?)
+        .map_err(|e| SummaryError::File { path: plan_path.clone(), reason: e.to_string() })?;
+    if plan.id() != plan_id {
+        return Err(SummaryError::OtherPlan { path: plan_path, found: plan.id(), wanted: plan_id });
+    }
+    let scene_path = state_dir.join(BUILD_SCENE_FILE);
+    let scene = Scene::from_json_str(&read(&scene_path)?)
+        .map_err(|e| SummaryError::File { path: scene_path, reason: e.to_string() })?;
+    Ok((plan, scene))
+}
+
+/// The built structure of `plan` in the simulated world `world`, and whether it stands.
+pub fn built(scene: &Scene, plan: &Plan, world: &World, offset: Vector3<f64>, settings: &Settings) -> Built {
+    let report = BuildReport::compare(plan, world, offset);
+    let dropped: Vec<String> =
+        report.steps.iter().filter(|s| s.at == Some(Where::Dropped)).map(|s| format!("`{}`", s.object)).collect();
+    let standing = if !dropped.is_empty() {
+        Standing::Falls(format!("{} dropped", dropped.join(", ")))
+    } else {
+        match report.built_plan(plan) {
+            None => Standing::Falls("the simulated world misses primitives".into()),
+            Some(b) => {
+                let centres: Vec<Vector3<f64>> = b.steps.iter().map(|s| s.place.position()).collect();
+                match verify::built_stands(scene, plan, &centres, settings) {
+                    Ok(()) => Standing::Stands,
+                    Err(flaw) => Standing::Falls(flaw.to_string()),
+                }
+            }
+        }
+    };
+    Built { report, standing }
+}
+
+/// The world file of a simulated robot side, if there is one that reads.
+pub fn simulated_world(state_dir: &Path) -> Option<World> {
+    World::load(&state_dir.join(WORLD_FILE))
+}
+
+impl BuildSummary {
+    pub fn new(plan_id: ContentId, scene: &Scene, plan: Plan, built: Option<Built>) -> BuildSummary {
+        let detected = plan.steps.iter().filter(|s| s.detection.is_some()).count();
+        BuildSummary {
+            plan_id,
+            scene_name: scene.name.clone(),
+            detected,
+            inferred: plan.steps.len() - detected,
+            plan,
+            built,
+            latency: None,
+            delivery: None,
+            picture: None,
+        }
+    }
+
+    /// The summary's lines, for the terminal.
+    pub fn lines(&self) -> Vec<String> {
+        let p = &self.plan;
+        let mut lines = vec![
+            format!("build summary of plan {} (scene `{}`):", self.plan_id, self.scene_name),
+            format!(
+                "  planning: {:?}, reward {:.3}, {} rollouts in {:.1} ms (seed {})",
+                p.status, p.reward, p.rollouts, p.elapsed_ms, p.seed
+            ),
+            format!(
+                "  primitives: {} placed, {} detected and {} inferred (hidden from the camera); {} detections left unmatched",
+                p.steps.len(),
+                self.detected,
+                self.inferred,
+                p.unmatched_detections.len()
+            ),
+        ];
+        match &self.built {
+            Some(b) => {
+                lines.push(format!("  built: {}", b.report));
+                lines.push(match &b.standing {
+                    Standing::Stands => {
+                        "  stands: yes (the exact static check on the built poses, no primitive dropped)".to_string()
+                    }
+                    Standing::Falls(why) => format!("  stands: NO: {why}"),
+                    Standing::NotObserved => "  stands: not observed".to_string(),
+                });
+            }
+            None => lines.push(
+                "  built: not observed (a real robot: photograph the result to compare it with the plan)".to_string(),
+            ),
+        }
+        if let Some(l) = &self.latency {
+            lines.push(format!("  latency: {l}"));
+        }
+        if let Some(d) = self.delivery.filter(|d| d.count > 0) {
+            lines.push(format!(
+                "  commands: {} reached the robot side {:.0} µs after publishing on average (max {} µs)",
+                d.count,
+                d.mean_us().unwrap_or(0.0),
+                d.max_us
+            ));
+        }
+        if let Some(path) = &self.picture {
+            lines.push(format!("  picture: {}", path.display()));
+        }
+        lines
+    }
+
+    /// Writes the picture of the result, planned beside built, to `dir/<plan id>.svg`.
+    pub fn write_picture(&mut self, scene: &Scene, dir: &Path) -> std::io::Result<PathBuf> {
+        let built = self.built.as_ref().and_then(|b| b.report.built_plan(&self.plan));
+        let svg = picture(scene, &self.plan, built.as_ref(), self.built.as_ref().map(|b| &b.standing));
+        std::fs::create_dir_all(dir)?;
+        let path = dir.join(format!("{}.svg", self.plan_id));
+        write_atomic(&path, svg.as_bytes())?;
+        self.picture = Some(path.clone());
+        Ok(path)
+    }
+}
+
+/// The planned structure above the built one, each in the planner's three views.
+pub fn picture(scene: &Scene, plan: &Plan, built: Option<&Plan>, standing: Option<&Standing>) -> String {
+    const TITLE: f64 = 28.0;
+    let planned = render::render(scene, plan);
+    let (width, height) = size_of(&planned);
+    let mut panels = vec![(format!("planned: plan {} for scene `{}`", plan.id(), scene.name), planned)];
+    if let Some(b) = built {
+        let verdict = match standing {
+            Some(Standing::Stands) => "stands".to_string(),
+            Some(Standing::Falls(why)) => format!("FALLS: {why}"),
+            _ => String::new(),
+        };
+        // The built poses make another plan id; the footer names the plan that was built.
+        let panel = render::render(scene, b)
+            .replace(&format!("plan {}:", b.id()), &format!("as built for plan {}:", plan.id()));
+        panels.push((format!("built: the simulated robot's world ({verdict})"), panel));
+    }
+    let total = panels.len() as f64 * (height + TITLE);
+    let mut svg = String::new();
+    let _ = writeln!(
+        svg,
+        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{width}" height="{total}" viewBox="0 0 {width} {total}" font-family="sans-serif" font-size="13">"#
+    );
+    let _ = writeln!(svg, r#"<rect width="100%" height="100%" fill="white"/>"#);
+    for (k, (title, panel)) in panels.iter().enumerate() {
+        let y = k as f64 * (height + TITLE);
+        let _ = writeln!(svg, r#"<text x="24" y="{}" font-weight="bold">{}</text>"#, y + 19.0, escape(title));
+        // The panel is a complete SVG; nested, it is placed by x and y.
+        let _ =
+            writeln!(svg, "{}", panel.trim_end().replacen("<svg ", &format!(r#"<svg x="0" y="{}" "#, y + TITLE), 1));
+    }
+    svg.push_str("</svg>\n");
+    svg
+}
+
+/// The width and height attributes of an SVG's root element.
+fn size_of(svg: &str) -> (f64, f64) {
+    let attr = |name: &str| {
+        let key = format!(r#" {name}=""#);
+        let start = svg.find(&key)? + key.len();
+        svg[start..].split('"').next()?.parse::<f64>().ok()
+    };
+    (attr("width").unwrap_or(960.0), attr("height").unwrap_or(380.0))
+}
+
+fn escape(text: &str) -> String {
+    text.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;")
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)] // a test that cannot unwrap has failed
+
+    use super::*;
+
+    #[test]
+    fn the_timeline_follows_one_plan_and_keeps_first_stamps() {
+        let (scene, plan) = (ContentId(7), ContentId(9));
+        let mut t = Timeline::default();
+        assert_eq!(t.latency(plan), None);
+        t.queued(scene, 1_000_000);
+        t.scene(scene, 301_000_000);
+        t.scene(scene, 999_000_000);
+        t.plan(plan, Some(scene), 321_000_000);
+        t.command_started(plan, 400_000_000);
+        t.command_started(plan, 900_000_000);
+        let l = t.latency(plan).unwrap();
+        assert_eq!(
+            (l.queued_ns, l.scene_ns, l.plan_ns, l.first_command_ns),
+            (Some(1_000_000), 301_000_000, 321_000_000, 400_000_000)
+        );
+        let text = l.to_string();
+        assert!(
+            text.contains("plan +20.0 ms")
+                && text.contains("first robot command +79.0 ms")
+                && text.contains("399 ms in all"),
+            "{text}"
+        );
+    }
+
+    #[test]
+    fn a_world_built_as_planned_stands_and_one_pushed_off_its_support_falls() {
+        use copycell_model::Operator;
+        use nalgebra::Translation3;
+        let a = copycell_planner::suite::paper_structures().swap_remove(0);
+        let scene = &a.synth.scene;
+        let (plan, _) = copycell_planner::solve(scene, &Settings::default(), &mut || false).unwrap();
+        let offset = Vector3::new(0.1, -0.2, 0.0);
+        let mut world = World::laid_out(scene);
+        for step in &plan.steps {
+            let p = world.prims.iter_mut().find(|p| p.id == step.object).unwrap();
+            p.pose = Translation3::from(offset) * step.place.isometry();
+            p.at = Where::Placed;
+            p.picks = 1;
+        }
+        let b = built(scene, &plan, &world, offset, &Settings::default());
+        assert_eq!(b.standing, Standing::Stands);
+        assert_eq!(b.report.faults(), Vec::<String>::new());
+        assert!(b.report.max_error_m().unwrap() < 1e-9);
+        let summary = BuildSummary::new(plan.id(), scene, plan.clone(), Some(b));
+        let text = summary.lines().join("\n");
+        assert!(text.contains("max 0.00 mm") && text.contains("stands: yes"), "{text}");
+
+        let top = plan.steps.iter().rev().find(|s| s.operator != Operator::PutOnTable).unwrap();
+        let size = scene.library.get(top.type_name.as_str()).unwrap().size;
+        let k = world.prims.iter().position(|p| p.id == top.object).unwrap();
+        world.prims[k].pose.translation.vector.x += size.x.max(size.y);
+        let b = built(scene, &plan, &world, offset, &Settings::default());
+        assert!(matches!(b.standing, Standing::Falls(_)), "{:?}", b.standing);
+        assert!(b.report.max_error_m().unwrap() > 0.01);
+        world.prims[k].at = Where::Dropped;
+        let b = built(scene, &plan, &world, offset, &Settings::default());
+        assert_eq!(b.standing, Standing::Falls(format!("`{}` dropped", top.object)));
+        assert_eq!(b.report.faults(), vec![format!("`{}` is dropped, not placed", top.object)]);
+    }
+
+    #[test]
+    fn the_picture_nests_both_panels() {
+        let a = copycell_planner::suite::paper_structures().swap_remove(0);
+        let (plan, _) = copycell_planner::solve(&a.synth.scene, &Settings::default(), &mut || false).unwrap();
+        let svg = picture(&a.synth.scene, &plan, Some(&plan), Some(&Standing::Stands));
+        assert_eq!(svg.matches("<svg ").count(), 3, "the outer SVG and two panels");
+        assert_eq!(svg.matches("</svg>").count(), 3);
+        assert!(svg.contains("built: the simulated robot's world (stands)"));
+        assert_eq!(size_of(&render::render(&a.synth.scene, &plan)), (960.0, 380.0));
+    }
+}
