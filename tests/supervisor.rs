@@ -121,6 +121,21 @@ fn once_with(cell: &TestCell, scene: &std::path::Path, extra: &[&str]) -> (i32, 
     (out.status.code().unwrap_or(-1), text)
 }
 
+/// The build summary says the demo was planned with three hidden primitives inferred, built
+/// within 2 mm of the plan, standing, and where its picture is.
+fn summary_holds(text: &str, what: &str) {
+    assert!(text.contains("8 detected and 3 inferred"), "{what}: {text}");
+    assert!(text.contains("stands: yes"), "{what}: {text}");
+    let max_mm: f64 = text
+        .split("final error against the plan: max ")
+        .nth(1)
+        .and_then(|rest| rest.split(" mm").next())
+        .and_then(|v| v.parse().ok())
+        .unwrap_or_else(|| panic!("{what}: no final error in {text}"));
+    assert!(max_mm < 2.0, "{what}: the built structure is {max_mm} mm from the plan");
+    assert!(text.contains("first robot command +") && text.contains("reached the robot side"), "{what}: {text}");
+}
+
 #[test]
 fn once_exits_with_the_documented_codes() {
     let cell = TestCell::new();
@@ -130,11 +145,9 @@ fn once_exits_with_the_documented_codes() {
     assert!(text.contains("planned scene 34938028cf61fd01 in 11 steps"), "the planner planned the demo: {text}");
     assert!(text.contains("and built it"), "motion built it on the mock robot: {text}");
     assert!(cell.shm_files().is_empty(), "--once cleans up: {:#?}", cell.shm_files());
-    let world: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(cell.config.state_dir().join("mock-world.json")).unwrap())
-            .unwrap();
-    let placed = world["primitives"].as_array().unwrap().iter().filter(|p| p["at"] == "placed").count();
-    assert_eq!(placed, 11, "every primitive of the demo placed: {world}");
+    summary_holds(&text, "the mock robot");
+    let picture = cell.config.builds_dir().join("2e838b4a770255d4.svg");
+    assert!(std::fs::read_to_string(&picture).unwrap().contains("built: the simulated robot's world (stands)"));
 
     // The same build through ur-bridge and mock-ur, over RTDE on the cell's loopback address.
     // The watchdog at 5 Hz: a whole-cell run on two loaded cores must not stop on one late
@@ -143,6 +156,7 @@ fn once_exits_with_the_documented_codes() {
     let (code, text) = once_with(&sim, &demo, &["--robot", "ur-sim"]);
     assert_eq!(code, 0, "{text}");
     assert!(text.contains("and built it"), "built through ur-bridge and mock-ur: {text}");
+    summary_holds(&text, "ur-bridge and mock-ur");
     assert!(sim.shm_files().is_empty(), "--once cleans up: {:#?}", sim.shm_files());
 
     // A malformed CSV in the scene folder: exit 2, naming the file and the line.

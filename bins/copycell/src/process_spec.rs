@@ -35,7 +35,7 @@ pub fn cell_processes(backend: Backend) -> Vec<ProcessSpec> {
         Backend::Ur => specs.push(p("ur-bridge", "ur-bridge", "issue 5")),
         Backend::UrSim => {
             // The mock has no primitives: its gripper closes on the one the cell expects.
-            specs.push(ProcessSpec { args: vec!["--grip-as-asked"], ..p("mock-ur", "mock-ur", "issue 5") });
+            specs.push(ProcessSpec { args: vec!["--primitives"], ..p("mock-ur", "mock-ur", "issue 5") });
             specs.push(p("ur-bridge", "ur-bridge", "issue 5"));
         }
     }

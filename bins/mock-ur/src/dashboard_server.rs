@@ -118,7 +118,6 @@ mod tests {
             version: CONTROLLER_VERSION,
             faults: FaultPlan::default(),
             grip_object_width_m: None,
-            grip_as_asked_squeeze_m: None,
             time_scale: 1.0,
         })
         .unwrap()

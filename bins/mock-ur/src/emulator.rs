@@ -1,7 +1,7 @@
 //! The whole emulated controller, as one value the process guards with one lock: the
 //! [`ControllerState`] RTDE serves, the control program once uploaded (and restartable by the
-//! dashboard's `play`), the Robotiq gripper, the injected faults, and the count of RTDE
-//! connection drops. The control loop calls [`Emulator::tick`] every period; the sockets call
+//! dashboard's `play`), the Robotiq gripper, the primitives on the table (optional), the
+//! injected faults, and the count of RTDE connection drops. The control loop calls [`Emulator::tick`] every period; the sockets call
 //! the rest. Everything here runs without a socket, so it is tested as is.
 
 use std::time::Duration;
@@ -13,6 +13,8 @@ use crate::controller::{ControllerState, safety_mode};
 use crate::faults::{FaultError, FaultPlan, Faults};
 use crate::gripper_emulation::{Gripper, GripperError};
 use crate::script_emulation::{Limits, PLAYING, ProgramParams, STOPPED, ScriptEmulation};
+use crate::workcell::Workcell;
+use copycell_sim_world::HandEvent;
 
 /// The line a program must hold to be taken for `config/ur5_control.script`.
 pub const CONTROL_PROGRAM: &str = "def copycell_control():";
@@ -31,8 +33,6 @@ pub struct Setup {
     pub faults: FaultPlan,
     /// The width of an object between the gripper's fingers (m), if any.
     pub grip_object_width_m: Option<f64>,
-    /// Instead: every closing move stalls on an object this much wider than asked (m).
-    pub grip_as_asked_squeeze_m: Option<f64>,
     /// How many times faster than real time the clock runs: the frames still come in real
     /// time, so each carries that many times the motion, and the program's largest servo
     /// step is scaled alike.
@@ -63,6 +63,8 @@ pub enum ProgramError {
 pub struct Emulator {
     pub controller: ControllerState,
     pub gripper: Gripper,
+    /// The primitives, when the controller's cell has them.
+    pub workcell: Option<Workcell>,
     /// The control program, once uploaded (stopped or playing), and what its text sets.
     program: Option<ScriptEmulation>,
     params: ProgramParams,
@@ -84,10 +86,8 @@ impl Emulator {
             controller: ControllerState::running_at(setup.q).on_arm(setup.arm),
             params: ProgramParams::default(),
             time_scale: setup.time_scale,
-            gripper: match setup.grip_as_asked_squeeze_m {
-                Some(squeeze) => Gripper::as_asked(squeeze)?,
-                None => Gripper::new(setup.grip_object_width_m)?,
-            },
+            gripper: Gripper::new(setup.grip_object_width_m)?,
+            workcell: None,
             program: None,
             limits: setup.limits,
             watchdog_hz: setup.watchdog_hz,
@@ -117,6 +117,18 @@ impl Emulator {
             None => c.timestamp += dt,
         }
         self.gripper.tick(dt);
+        if let Some(cell) = &mut self.workcell {
+            for event in cell.tick(&self.controller, &mut self.gripper) {
+                match event {
+                    HandEvent::Grasped(id) => tracing::info!("grasped `{id}`"),
+                    HandEvent::Placed(id) => tracing::info!("placed `{id}`"),
+                    HandEvent::Dropped(id) => {
+                        tracing::warn!("`{id}` released with nothing under its centre of mass: dropped")
+                    }
+                    HandEvent::ClosedOnNothing => tracing::warn!("the gripper closed on nothing"),
+                }
+            }
+        }
     }
 
     /// A protective stop, as a real UR makes one: the arm halts at once and the program stops.
@@ -207,7 +219,6 @@ mod tests {
             version: CONTROLLER_VERSION,
             faults,
             grip_object_width_m: None,
-            grip_as_asked_squeeze_m: None,
             time_scale: 1.0,
         }
     }

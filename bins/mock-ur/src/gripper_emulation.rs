@@ -5,9 +5,8 @@
 //! 2F-85's 20..150 mm/s), in the controller's clock. `OBJ` is 0 while moving, 3 at the
 //! requested position, 2 when closing stalled on an object. An object is optional: with a
 //! width given, fingers closing past that width stall at it; without one they always arrive.
-//! Or, [`Gripper::as_asked`], there is always the object the client expects: each closing
-//! move stalls `squeeze` wider than asked, as on the primitive `ur-bridge` squeezes (the
-//! mock has no primitives of its own).
+//! The object can change ([`Gripper::set_object`]): `crate::workcell` puts the primitive
+//! between the fingers there as they start to close.
 //!
 //! Emulation choices where the real gripper's details do not matter to the cell: activation
 //! takes [`ACTIVATION_S`] and moves no finger; force (`FOR`) is kept and echoed but changes
@@ -65,8 +64,6 @@ pub struct Gripper {
     position: f64,
     /// The position at which closing fingers meet the object, if there is one.
     object_at: Option<f64>,
-    /// With `Some(squeeze)`, every closing move meets an object `squeeze` wider than asked.
-    as_asked: Option<f64>,
 }
 
 /// The position (fractional) of a finger opening `width` (m).
@@ -94,17 +91,36 @@ impl Gripper {
             activating: 0.0,
             position: 0.0,
             object_at,
-            as_asked: None,
         })
     }
 
-    /// A gripper that always closes on the object its client expects, `squeeze_m` wider than
-    /// the width asked.
-    pub fn as_asked(squeeze_m: f64) -> Result<Gripper, GripperError> {
-        if !(squeeze_m.is_finite() && (0.0..=STROKE_M).contains(&squeeze_m)) {
-            return Err(GripperError::ObjectWidth(squeeze_m));
-        }
-        Ok(Gripper { as_asked: Some(squeeze_m), ..Gripper::new(None)? })
+    /// Puts an object `width_m` wide between the fingers, or none: closing fingers stall on it.
+    pub fn set_object(&mut self, width_m: Option<f64>) -> Result<(), GripperError> {
+        self.object_at = match width_m {
+            Some(w) if w.is_finite() && (0.0..=STROKE_M).contains(&w) => Some(position_of(w)),
+            Some(w) => return Err(GripperError::ObjectWidth(w)),
+            None => None,
+        };
+        Ok(())
+    }
+
+    /// Whether the fingers are moving towards a more closed position.
+    pub fn closing(&self) -> bool {
+        self.moving() && f64::from(self.pre) > self.position
+    }
+
+    /// Whether the fingers are moving towards a more open position.
+    pub fn opening(&self) -> bool {
+        self.moving() && f64::from(self.pre) < self.position
+    }
+
+    /// Whether closing fingers stalled on the object.
+    pub fn stalled_on_object(&self) -> bool {
+        self.obj == object::STALLED_CLOSING
+    }
+
+    fn moving(&self) -> bool {
+        self.sta == status::ACTIVATED && self.gto == 1 && self.obj == object::MOVING
     }
 
     /// The answer line (newline included) to one request line.
@@ -180,11 +196,6 @@ impl Gripper {
         // reading OBJ right after its SET never sees the previous motion's result.
         if motion && self.gto == 1 && self.sta == status::ACTIVATED {
             self.obj = object::MOVING;
-            if let Some(squeeze) = self.as_asked {
-                let target = f64::from(self.pre);
-                let asked = STROKE_M * (1.0 - target / 255.0);
-                self.object_at = (target > self.position).then(|| position_of(asked + squeeze));
-            }
         }
     }
 
@@ -336,28 +347,25 @@ mod tests {
         assert!(g.answer_to(&Line::TooLong(300)).starts_with("ERR "));
         assert_eq!(g, before);
         assert_eq!(Gripper::new(Some(0.1)), Err(GripperError::ObjectWidth(0.1)));
-        assert!(Gripper::as_asked(-0.001).is_err());
         assert!(Gripper::new(Some(f64::NAN)).is_err());
     }
 
     #[test]
-    fn as_asked_every_close_stalls_squeeze_wider_than_asked_and_opening_lets_go() {
-        let mut g = Gripper::as_asked(0.005).unwrap();
-        g.answer(&Request::Set(vec![(Var::Act, 1)]));
-        for _ in 0..1000 {
-            g.tick(DT);
-        }
-        for asked in [0.035, 0.055] {
+    fn an_object_put_between_the_fingers_stalls_them_and_they_say_which_way_they_move() {
+        let mut g = activated(None);
+        assert!(g.set_object(Some(0.2)).is_err());
+        for (object, asked) in [(Some(0.040), 0.035), (None, 0.035), (Some(0.060), 0.055)] {
             g.answer(&Request::Set(vec![(Var::Pos, pos_of(asked)), (Var::Spe, 255), (Var::Gto, 1)]));
-            while g.get(Var::Obj) == object::MOVING {
-                g.tick(DT);
-            }
-            assert_eq!(g.get(Var::Obj), object::STALLED_CLOSING);
-            assert!((g.width() - (width_of(pos_of(asked)) + 0.005)).abs() < 1e-9, "{}", g.width());
+            assert!(g.closing() && !g.opening());
+            g.set_object(object).unwrap();
+            until_done(&mut g);
+            assert_eq!(g.stalled_on_object(), object.is_some());
+            let want = object.unwrap_or(width_of(pos_of(asked)));
+            assert!((g.width() - want).abs() < 1e-9, "{} against {want}", g.width());
             g.answer(&Request::Set(vec![(Var::Pos, 0), (Var::Gto, 1)]));
-            while g.get(Var::Obj) == object::MOVING {
-                g.tick(DT);
-            }
+            assert!(g.opening() && !g.closing() && !g.stalled_on_object());
+            g.set_object(None).unwrap();
+            until_done(&mut g);
             assert_eq!((g.get(Var::Obj), g.get(Var::Pos)), (object::AT_POSITION, 0));
         }
     }

@@ -17,6 +17,8 @@
 //!   recovery, `play`, `stop`);
 //! - [`faults`]: faults injected at set controller times (protective stop, every RTDE
 //!   connection dropped, a slow controller);
+//! - [`workcell`]: the primitives on the cell's table, held by the gripper's fingers and
+//!   laid out for each build (with `--primitives`);
 //! - [`emulator`]: all of the above as one value behind one lock, ticked by the control loop;
 //! - [`lines`]: the line framing of the two text sockets.
 //!
@@ -30,3 +32,4 @@ pub mod gripper_emulation;
 pub mod lines;
 pub mod rtde_session;
 pub mod script_emulation;
+pub mod workcell;

@@ -23,6 +23,7 @@ use copycell_mock_ur::faults::{FaultPlan, Slow};
 use copycell_mock_ur::lines::LineBuffer;
 use copycell_mock_ur::rtde_session::{CONTROLLER_VERSION, E_SERIES_VERSION, Session};
 use copycell_mock_ur::script_emulation::Limits;
+use copycell_mock_ur::workcell::Workcell;
 use copycell_process::{default_config_path, exit, init_logging, load_config};
 use copycell_rtde::{Framer, ToController};
 use copycell_ur_text::MAX_LINE;
@@ -72,12 +73,13 @@ struct Run {
     #[arg(long)]
     watchdog_hz: Option<f64>,
     /// An object this wide (m) between the gripper's fingers: closing stalls on it.
-    #[arg(long, conflicts_with = "grip_as_asked")]
+    #[arg(long, conflicts_with = "primitives")]
     grip_object_width_m: Option<f64>,
-    /// Every closing move stalls on the object the client expects: [robot] grip_squeeze_m
-    /// wider than asked (`ur-bridge` squeezes by that much). For whole builds through the mock.
+    /// Simulate the primitives on the table: each build's laid out from the build motion
+    /// stored in var/<prefix>/state/, and the world kept in state/mock-world.json, as
+    /// mock-robot does. For whole builds through the mock.
     #[arg(long)]
-    grip_as_asked: bool,
+    primitives: bool,
     /// A protective stop at this controller time (s since start).
     #[arg(long)]
     protective_stop_at: Option<f64>,
@@ -134,11 +136,15 @@ fn main() -> ExitCode {
             }),
         },
         grip_object_width_m: run.grip_object_width_m,
-        grip_as_asked_squeeze_m: run.grip_as_asked.then_some(config.robot.grip_squeeze_m),
         time_scale: scale,
     };
     let emulator = match Emulator::new(setup) {
-        Ok(e) => Arc::new(Mutex::new(e)),
+        Ok(mut e) => {
+            if run.primitives {
+                e.workcell = Some(Workcell::new(&config.state_dir(), config.motion.tcp_offset_m));
+            }
+            Arc::new(Mutex::new(e))
+        }
         Err(e) => {
             eprintln!("error: {e}");
             return ExitCode::from(exit::BAD_INPUT);
