@@ -1,6 +1,7 @@
 //! Crash anything: a whole cell (`copycell up --once`, the mock robot at 50× real time)
 //! builds the suite's A (5 primitives) while one process, chosen in turn, is killed with
-//! SIGKILL at a seeded random moment (after a random number of the 40 phases, and a random
+//! SIGKILL at a seeded random moment (`ur-bridge` in a cell whose robot side is `ur-bridge`
+//! and `mock-ur`, the others in one on `mock-robot`) (after a random number of the 40 phases, and a random
 //! fraction of the next); the supervisor restarts it and the build completes.
 //! Then every process of the cell is killed at once, and a new `copycell up` resumes the
 //! build. Every run must place every primitive exactly once (picked once, within 2 mm of
@@ -40,11 +41,45 @@ fn scene_file(cell: &TestCell) -> PathBuf {
     path
 }
 
+/// The robot side of a test cell.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Robot {
+    Mock,
+    /// `ur-bridge` and `mock-ur` over RTDE, the watchdog at 5 Hz (a whole cell on two loaded
+    /// cores must not stop on one late heartbeat; the bridge's own tests hold it to 20 Hz).
+    UrSim,
+}
+
+impl Robot {
+    /// The robot side a victim belongs to.
+    fn of(victim: &str) -> Robot {
+        if victim == "ur-bridge" { Robot::UrSim } else { Robot::Mock }
+    }
+
+    fn cell(self) -> TestCell {
+        match self {
+            Robot::Mock => TestCell::new(),
+            Robot::UrSim => {
+                TestCell::with(cell_harness::Tweaks { robot: vec!["watchdog_hz = 5.0".into()], ..Default::default() })
+            }
+        }
+    }
+}
+
 /// `copycell up --once` on `scene`, its output in `log`.
 fn up(cell: &TestCell, scene: &Path, log: &Path) -> Child {
+    up_with(cell, scene, log, Robot::Mock)
+}
+
+fn up_with(cell: &TestCell, scene: &Path, log: &Path, robot: Robot) -> Child {
     let mut cmd = cell.command("copycell");
-    cmd.args(["up", "--config"]).arg(&cell.config_path).args(["--once", "--once-timeout-s", "120", "--scene"]);
-    cmd.arg(scene).stdout(std::fs::File::create(log).unwrap()).stderr(Stdio::null()).stdin(Stdio::null());
+    cmd.args(["up", "--config"]).arg(&cell.config_path).args(["--once", "--once-timeout-s", "120"]);
+    if robot == Robot::UrSim {
+        cmd.args(["--robot", "ur-sim"]);
+    }
+    cmd.arg("--scene");
+    let out = std::fs::File::create(log).unwrap();
+    cmd.arg(scene).stderr(out.try_clone().unwrap()).stdout(out).stdin(Stdio::null());
     cmd.spawn().unwrap()
 }
 
@@ -102,14 +137,21 @@ fn journalled(cell: &TestCell) -> usize {
 }
 
 /// One build of `scene` (`None`: A) with `victim` killed once the journal holds `phases`
-/// phases, `delay` s later.
+/// phases, `delay` s later; `ur-bridge` is killed in a ur-sim cell, the others in a mock one.
 fn build_killing(scene: Option<&Path>, victim: &str, phases: usize, delay: f64) {
-    let cell = TestCell::new();
+    let robot = Robot::of(victim);
+    let cell = robot.cell();
     let scene = scene.map_or_else(|| scene_file(&cell), Path::to_path_buf);
     let log = cell.dir.join("up.log");
-    let sup = up(&cell, &scene, &log);
+    let sup = up_with(&cell, &scene, &log, robot);
     let what = format!("{victim} killed after {phases} phases and {delay:.3} s");
-    wait_for(Duration::from_secs(60), "the moment", || (journalled(&cell) >= phases).then_some(()));
+    let reached = std::panic::catch_unwind(|| {
+        wait_for(Duration::from_secs(60), "the moment", || (journalled(&cell) >= phases).then_some(()))
+    });
+    if let Err(failure) = reached {
+        println!("{what}: the cell's output:\n{}", std::fs::read_to_string(&log).unwrap_or_default());
+        std::panic::resume_unwind(failure);
+    }
     std::thread::sleep(Duration::from_secs_f64(delay));
     {
         // The test's node lives only while it looks up the victim: the cell's own clean-up at
@@ -136,7 +178,7 @@ fn build_killing(scene: Option<&Path>, victim: &str, phases: usize, delay: f64) 
 #[test]
 fn killing_any_one_process_at_a_random_moment_never_loses_or_repeats_a_step() {
     for (seed, victim) in
-        [1u64, 2].iter().flat_map(|s| ["perception", "planner", "motion", "mock-robot"].map(|v| (*s, v)))
+        [1u64, 2].iter().flat_map(|s| ["perception", "planner", "motion", "mock-robot", "ur-bridge"].map(|v| (*s, v)))
     {
         let mut moments = Moments(seed.wrapping_mul(0x9e37_79b9_7f4a_7c15) ^ victim.len() as u64);
         // Any of A's 40 phases (5 steps of 8), and a moment into it.
@@ -154,7 +196,8 @@ fn chaos_on_the_demo() {
     let seeds: u64 = std::env::var("COPYCELL_CHAOS_SEEDS").ok().and_then(|s| s.parse().ok()).unwrap_or(5);
     let demo = cell_harness::repo().join("config/demo");
     for seed in 0..seeds {
-        let victims = std::env::var("COPYCELL_CHAOS_VICTIMS").unwrap_or("perception,planner,motion,mock-robot".into());
+        let victims =
+            std::env::var("COPYCELL_CHAOS_VICTIMS").unwrap_or("perception,planner,motion,mock-robot,ur-bridge".into());
         for victim in victims.split(',') {
             let mut moments = Moments((seed + 1).wrapping_mul(0x9e37_79b9_7f4a_7c15) ^ victim.len() as u64);
             // The demo has 11 steps: 88 phases.
