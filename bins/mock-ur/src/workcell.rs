@@ -74,10 +74,10 @@ impl Workcell {
             let _ = gripper.set_object(None);
         }
         self.hand.carry(&mut self.world, &flange);
-        if changed || !events.is_empty() {
-            if let Err(e) = self.world.save(&self.world_file) {
-                tracing::error!("{}: cannot write the world: {e}", self.world_file.display());
-            }
+        if (changed || !events.is_empty())
+            && let Err(e) = self.world.save(&self.world_file)
+        {
+            tracing::error!("{}: cannot write the world: {e}", self.world_file.display());
         }
         events
     }
