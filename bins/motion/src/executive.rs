@@ -134,6 +134,8 @@ struct Queued {
 struct InFlight {
     id: CommandId,
     queued: Queued,
+    /// When it was sent: the robot side's silence counts from then at the earliest.
+    sent: Instant,
     deadline: Instant,
 }
 
@@ -332,8 +334,8 @@ impl Executive {
                 self.fault(reason, out, true);
                 return Ok(());
             }
-            let silent =
-                self.robot.as_ref().is_none_or(|(_, at)| now.duration_since(*at) > self.settings.state_timeout);
+            let heard = self.robot.as_ref().map_or(f.sent, |(_, at)| (*at).max(f.sent));
+            let silent = now.saturating_duration_since(heard) > self.settings.state_timeout;
             if silent {
                 let reason = format!(
                     "no robot state for {:?} while a command runs; the arm is stopped",
@@ -585,9 +587,13 @@ impl Executive {
         if moving && self.build.as_ref().is_some_and(|b| b.queue.is_none()) {
             return Ok(());
         }
+        // Planning the build's motions takes a while (a second for 20 primitives): the
+        // command goes out that much later than `now`.
+        let planning = Instant::now();
         if self.build.as_ref().is_some_and(|b| b.queue.is_none()) && !self.replan(&state, out)? {
             return Ok(());
         }
+        let now = now + planning.elapsed();
         let Some(b) = &mut self.build else { return Ok(()) };
         let Some(queued) = b.queue.as_mut().and_then(|q| q.pop_front()) else { return Ok(()) };
         if self.settings.dry_run {
@@ -608,7 +614,8 @@ impl Executive {
         let step = queued.step.unwrap_or(plan.steps.len().saturating_sub(1));
         let id = self.send(kind, out);
         self.report(out, &plan, step, phase, Outcome::Started, format!("command {}", id.0));
-        self.in_flight = Some(InFlight { id, queued, deadline: now + expected + self.settings.timeout_margin });
+        self.in_flight =
+            Some(InFlight { id, queued, sent: now, deadline: now + expected + self.settings.timeout_margin });
         Ok(())
     }
 

@@ -241,7 +241,7 @@ fn serve(exec: &mut Executive, ice: &IceoryxConfig) -> Result<(), ServeError> {
     let waitset = node.waitset()?;
     let plan_guard = waitset.attach_notification(plans.listener()).map_err(TransportError::from)?;
     let _scene_guard = waitset.attach_notification(scenes.listener()).map_err(TransportError::from)?;
-    let state_guard = waitset.attach_notification(states.listener()).map_err(TransportError::from)?;
+    let _state_guard = waitset.attach_notification(states.listener()).map_err(TransportError::from)?;
     let control_guard = waitset.attach_notification(control.listener()).map_err(TransportError::from)?;
     let tick = waitset.attach_interval(Duration::from_millis(20)).map_err(TransportError::from)?;
     tracing::info!("waiting for plans on {} and robot state on {}", PLAN.name, ROBOT_STATE.name);
@@ -266,7 +266,10 @@ fn serve(exec: &mut Executive, ice: &IceoryxConfig) -> Result<(), ServeError> {
                     }
                 }
             }
-            if first || id.has_event_from(&state_guard) {
+            // Robot states on every wake-up too: the callback runs once per attachment that
+            // fired, and a tick handled before the states' own turn must not find them stale
+            // (after a long planning of the build's motions, say).
+            {
                 let (mut newest, mut restarted) = (None, false);
                 loop {
                     match states.receive() {
