@@ -354,7 +354,7 @@ mod tests {
         assert!(b.report.max_error_m().unwrap() < 1e-9);
         let summary = BuildSummary::new(plan.id(), scene, plan.clone(), Some(b));
         let text = summary.lines().join("\n");
-        assert!(text.contains("max 0.00 mm") && text.contains("stands: yes"), "{text}");
+        assert!(text.contains("max 0.000 mm") && text.contains("stands: yes"), "{text}");
 
         let top = plan.steps.iter().rev().find(|s| s.operator != Operator::PutOnTable).unwrap();
         let size = scene.library.get(top.type_name.as_str()).unwrap().size;
