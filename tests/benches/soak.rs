@@ -1,5 +1,6 @@
 //! The soak run: `cargo bench -p copycell-cell-tests --bench soak`. One cell (`copycell up`,
-//! the mock robot at 50× real time, an isolated prefix) stays up while 20 different scenes
+//! the mock robot at 50× real time, the inbox polled as `config/cell.toml` polls it, an
+//! isolated prefix) stays up while 20 different scenes
 //! are dropped into its inbox one after the other: the 11-primitive demo, the paper's A, B
 //! and C, then generated scenes that the planner solves and motion plans whole. For each
 //! build it prints the pipeline's latency from the scene file landing in the inbox (to the
@@ -48,7 +49,9 @@ fn main() {
     let builds: usize = std::env::var("COPYCELL_SOAK_BUILDS").ok().and_then(|s| s.parse().ok()).unwrap_or(20);
     let ur_sim = std::env::var("COPYCELL_SOAK_ROBOT").is_ok_and(|r| r == "ur-sim");
     let tweaks = if ur_sim { vec!["watchdog_hz = 5.0".to_string()] } else { vec![] };
-    let cell = TestCell::with(Tweaks { robot: tweaks, ..Default::default() });
+    // The inbox as `config/cell.toml` polls it, so the latency is the production cell's.
+    let perception = vec!["inbox_poll_ms = 200".to_string(), "inbox_settle_ms = 300".to_string()];
+    let cell = TestCell::with(Tweaks { robot: tweaks, perception, ..Default::default() });
     let scenes = scenes(&cell, builds);
     println!(
         "soak: {} builds on one cell (prefix {}, robot {})",
@@ -304,13 +307,16 @@ fn cancel(cell: &TestCell) {
 }
 
 fn report(done: &[Build]) {
+    let names: Vec<&String> = done.first().map(|b| b.rss_kb.keys().collect()).unwrap_or_default();
+    let rss_heads: String = names.iter().map(|n| format!(" {n} RSS (kB) |")).collect();
     println!(
-        "\n| build | scene | primitives | landing → scene (ms) | → plan (ms) | → first command (ms) | build (s) |"
+        "\n| build | scene | primitives | landing → scene (ms) | → plan (ms) | → first command (ms) | build (s) |{rss_heads}"
     );
-    println!("|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|{}", "---|".repeat(names.len()));
     for (k, b) in done.iter().enumerate() {
+        let rss: String = names.iter().map(|n| format!(" {} |", b.rss_kb.get(*n).copied().unwrap_or(0))).collect();
         println!(
-            "| {} | {} | {} | {:.1} | {:.1} | {:.1} | {:.1} |",
+            "| {} | {} | {} | {:.1} | {:.1} | {:.1} | {:.1} |{rss}",
             k + 1,
             b.name,
             b.primitives,

@@ -75,8 +75,6 @@ var_dir = "{var}"
 library = "{config}/objects.toml"
 target_camera = "{config}/demo/target-camera.json"
 layout_camera = "{config}/demo/layout-camera.json"
-inbox_poll_ms = 20
-inbox_settle_ms = 40
 {perception}
 
 [restart]
@@ -101,7 +99,7 @@ level = "info"
             ice = config_dir.join("iceoryx2.toml").display(),
             var = dir.join("var").display(),
             config = config_dir.display(),
-            perception = tweaks.perception.join("\n"),
+            perception = perception_lines(&tweaks.perception),
             restart = tweaks.restart.join("\n"),
             planner = tweaks.planner.join("\n"),
             robot = robot_lines(&tweaks.robot, &prefix, &config_dir),
@@ -213,6 +211,20 @@ pub fn cpu_ticks(pid: u32) -> Option<u64> {
     let fields: Vec<&str> = rest.split_whitespace().collect();
     // After the name: state is field 3, utime 14 and stime 15 (1-based in proc(5)).
     Some(fields.get(11)?.parse::<u64>().ok()? + fields.get(12)?.parse::<u64>().ok()?)
+}
+
+/// The `[perception]` lines of a test cell: `tweaks`, plus fast inbox polling (20 ms, files
+/// settled for 40 ms) where `tweaks` set none.
+fn perception_lines(tweaks: &[String]) -> String {
+    let sets = |key: &str| tweaks.iter().any(|l| l.trim_start().starts_with(key));
+    let mut lines = tweaks.to_vec();
+    if !sets("inbox_poll_ms") {
+        lines.push("inbox_poll_ms = 20".into());
+    }
+    if !sets("inbox_settle_ms") {
+        lines.push("inbox_settle_ms = 40".into());
+    }
+    lines.join("\n")
 }
 
 /// The `[robot]` lines of a test cell: `tweaks`, plus a 50× time scale and a loopback host of

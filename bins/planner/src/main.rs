@@ -460,6 +460,8 @@ fn newest_scene(scenes: &Subscriber<SceneMsg>) -> Option<Scene> {
 }
 
 fn publish(plans: &mut Publisher<PlanMsg>, plan: &Plan) {
+    // The search's tree and solver workspaces are gone: the process shrinks back.
+    copycell_process::memory::release_free_memory();
     let id = plan.id();
     match plans.publish(|m: &mut PlanMsg| m.fill(plan, id)) {
         Ok(reached) => tracing::info!(

@@ -1,7 +1,9 @@
 //! What every process of the cell does the same way: exit codes, logging to stderr, and
 //! reading `cell.toml` with a clear message and exit code 2 when it is wrong; and, for the
-//! robot's control loops, real-time scheduling ([`realtime`]).
+//! robot's control loops, real-time scheduling ([`realtime`]); and memory freed after a burst
+//! handed back to the system ([`memory`]).
 
+pub mod memory;
 pub mod realtime;
 
 use std::path::{Path, PathBuf};
