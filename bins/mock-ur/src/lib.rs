@@ -18,6 +18,9 @@
 //! - [`faults`]: faults injected at set controller times (protective stop, every RTDE
 //!   connection dropped, a slow controller);
 //! - [`emulator`]: all of the above as one value behind one lock, ticked by the control loop;
+//! - [`pace`]: mock-ur's own delays (the machine stalling its control loop, a stream or a
+//!   reader), during which the controller's clock stands still, so the watchdog never takes
+//!   them for the client's silence;
 //! - [`lines`]: the line framing of the two text sockets.
 //!
 //! The binary (`src/main.rs`) only wires these to sockets and to the control loop's clock.
@@ -28,5 +31,6 @@ pub mod emulator;
 pub mod faults;
 pub mod gripper_emulation;
 pub mod lines;
+pub mod pace;
 pub mod rtde_session;
 pub mod script_emulation;

@@ -3,12 +3,15 @@
 //! program that defines `copycell_control` starts the emulation of `ur5_control.script` on
 //! the register frames clients write, with its heartbeat watchdog), the dashboard (with the
 //! protective-stop recovery) and the Robotiq socket (an emulated 2F-85). The control loop
-//! ticks the controller every 2 ms of real time, times `--time-scale`; the fault options
+//! ticks the controller every 2 ms of real time, times `--time-scale`, except while mock-ur
+//! itself is behind (`copycell_mock_ur::pace`: the machine stalled it, as a real controller
+//! is never stalled): then the controller's clock stands still. The fault options
 //! (`--protective-stop-at`, `--drop-connections-at`, `--slow-ms`) inject faults at set
 //! controller times. This file only wires the library to sockets and to the clock.
 
 use std::io::{Read, Write};
 use std::net::{SocketAddr, TcpListener, TcpStream};
+use std::os::fd::AsRawFd;
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -21,6 +24,7 @@ use copycell_mock_ur::dashboard_server::{GREETING, respond};
 use copycell_mock_ur::emulator::{Emulator, Setup};
 use copycell_mock_ur::faults::{FaultPlan, Slow};
 use copycell_mock_ur::lines::LineBuffer;
+use copycell_mock_ur::pace::{Lag, Paces, Schedule, SessionPace};
 use copycell_mock_ur::rtde_session::{CONTROLLER_VERSION, E_SERIES_VERSION, Session};
 use copycell_mock_ur::script_emulation::Limits;
 use copycell_process::{default_config_path, exit, init_logging, load_config};
@@ -98,6 +102,12 @@ struct Run {
 /// The control period of the emulated controller (real time).
 const PERIOD: Duration = Duration::from_millis(2);
 
+/// The emulated controller and the pace of the RTDE sessions serving it.
+struct Shared {
+    emulator: Mutex<Emulator>,
+    paces: Paces,
+}
+
 fn main() -> ExitCode {
     let Command::Run(run) = Cli::parse().command;
     let config = match load_config(&run.config) {
@@ -137,8 +147,9 @@ fn main() -> ExitCode {
         grip_as_asked_squeeze_m: run.grip_as_asked.then_some(config.robot.grip_squeeze_m),
         time_scale: scale,
     };
-    let emulator = match Emulator::new(setup) {
-        Ok(e) => Arc::new(Mutex::new(e)),
+    let watchdog = Duration::from_secs_f64(1.0 / (setup.watchdog_hz * scale));
+    let shared = match Emulator::new(setup) {
+        Ok(e) => Arc::new(Shared { emulator: Mutex::new(e), paces: Paces::default() }),
         Err(e) => {
             eprintln!("error: {e}");
             return ExitCode::from(exit::BAD_INPUT);
@@ -171,15 +182,15 @@ fn main() -> ExitCode {
         ports[2],
         ports[3]
     );
-    let clock = emulator.clone();
+    let clock = shared.clone();
     let running = stop.clone();
-    std::thread::spawn(move || control_loop(&clock, &running, scale));
-    type Serve = fn(TcpStream, SocketAddr, &Mutex<Emulator>, f64);
+    std::thread::spawn(move || control_loop(&clock, &running, scale, watchdog));
+    type Serve = fn(TcpStream, SocketAddr, &Shared, f64);
     let servers: [(&TcpListener, Serve); 4] = [
         (&rtde, serve_rtde),
-        (&script, |s, peer, e, _| receive_program(s, peer, e)),
-        (&dashboard, |s, peer, e, _| serve_dashboard(s, peer, e)),
-        (&gripper, |s, peer, e, _| serve_gripper(s, peer, e)),
+        (&script, |s, peer, c, _| receive_program(s, peer, &c.emulator)),
+        (&dashboard, |s, peer, c, _| serve_dashboard(s, peer, &c.emulator)),
+        (&gripper, |s, peer, c, _| serve_gripper(s, peer, &c.emulator)),
     ];
     while !stop.load(Ordering::SeqCst) {
         let mut idle = true;
@@ -187,11 +198,11 @@ fn main() -> ExitCode {
             match listener.accept() {
                 Ok((stream, peer)) => {
                     idle = false;
-                    let emulator = emulator.clone();
+                    let shared = shared.clone();
                     let serve = *serve;
                     std::thread::spawn(move || {
                         if stream.set_nonblocking(false).is_ok() {
-                            serve(stream, peer, &emulator, max_frequency);
+                            serve(stream, peer, &shared, max_frequency);
                         }
                     });
                 }
@@ -207,15 +218,50 @@ fn main() -> ExitCode {
     ExitCode::from(exit::OK)
 }
 
-/// The controller's clock: every period, one tick of the emulated controller.
-fn control_loop(emulator: &Mutex<Emulator>, stop: &AtomicBool, scale: f64) {
-    let mut next = Instant::now();
+/// The controller's clock: every period, one tick of the emulated controller, unless mock-ur
+/// itself is behind (see `copycell_mock_ur::pace`). Then the controller waits, and time this
+/// loop lost is skipped rather than replayed: either way the watchdog never counts mock-ur's
+/// own stall as the client's silence. `watchdog` (real time) sets how loudly a stall is told.
+fn control_loop(shared: &Shared, stop: &AtomicBool, scale: f64, watchdog: Duration) {
+    let mut schedule = Schedule::new(Instant::now(), PERIOD);
+    // While the controller waits for a session of mock-ur's: the furthest it has fallen behind.
+    let mut waiting: Option<Lag> = None;
     while !stop.load(Ordering::SeqCst) {
-        next += PERIOD;
-        if let Ok(mut e) = emulator.lock() {
+        let now = Instant::now();
+        if let Some(late) = schedule.wake(now) {
+            told(Lag::Clock(late), watchdog);
+        }
+        match (shared.paces.lag(now), waiting) {
+            (Some(lag), None) => waiting = Some(lag),
+            (Some(lag), Some(worst)) if lag.duration() > worst.duration() => waiting = Some(lag),
+            (Some(_), Some(_)) | (None, None) => {}
+            (None, Some(worst)) => {
+                told(worst, watchdog);
+                waiting = None;
+            }
+        }
+        if waiting.is_none()
+            && let Ok(mut e) = shared.emulator.lock()
+        {
             e.tick(PERIOD.as_secs_f64() * scale);
         }
+        let next = schedule.advance();
         std::thread::sleep(next.saturating_duration_since(Instant::now()));
+    }
+}
+
+/// A stall of mock-ur's own, over. One as long as the watchdog's timeout (which it would have
+/// tripped on) is logged at info, shorter ones at debug.
+fn told(lag: Lag, watchdog: Duration) {
+    let ms = lag.duration().as_secs_f64() * 1e3;
+    if lag.duration() >= watchdog {
+        tracing::info!(
+            "mock-ur itself was held up: {} {ms:.0} ms behind (the machine stalled it); the controller's clock \
+             stood still meanwhile, so the watchdog does not count it against the client",
+            lag.what()
+        );
+    } else {
+        tracing::debug!("mock-ur itself was held up: {} {ms:.1} ms behind", lag.what());
     }
 }
 
@@ -288,16 +334,20 @@ fn serve_gripper(stream: TcpStream, peer: SocketAddr, emulator: &Mutex<Emulator>
 /// injected fault); its inputs are freed after. This thread reads and answers requests; a
 /// second one streams the data packages on its own clock (a socket read timeout is a whole
 /// kernel tick, too coarse for 500 Hz).
-fn serve_rtde(stream: TcpStream, peer: SocketAddr, emulator: &Mutex<Emulator>, max_frequency: f64) {
+fn serve_rtde(stream: TcpStream, peer: SocketAddr, shared: &Shared, max_frequency: f64) {
     tracing::info!("RTDE client {peer} connected");
+    let emulator = &shared.emulator;
     let Ok((version, epoch)) = emulator.lock().map(|e| (e.version(), e.rtde_epoch())) else { return };
-    let Ok(writer) = stream.try_clone() else { return };
+    let (Ok(writer), Ok(socket)) = (stream.try_clone(), stream.try_clone()) else { return };
+    // The control loop sees whether this client's input waits unread.
+    let registration = shared.paces.register(Box::new(move || unread(&socket)));
+    let pace = &*registration.pace;
     let session = Mutex::new(Session::new(max_frequency).with_version(version));
     let writer = Mutex::new(writer);
     let done = AtomicBool::new(false);
     let why = std::thread::scope(|scope| {
-        let streamer = scope.spawn(|| stream_samples(&session, &writer, emulator, &done, epoch));
-        let why = answer_requests(stream, &session, &writer, emulator);
+        let streamer = scope.spawn(|| stream_samples(&session, &writer, emulator, pace, &done, epoch));
+        let why = answer_requests(stream, &session, &writer, emulator, pace);
         done.store(true, Ordering::SeqCst);
         // Either side ending ends the other: the streamer stops writing, the reader's read fails.
         if let Ok(w) = writer.lock() {
@@ -307,10 +357,20 @@ fn serve_rtde(stream: TcpStream, peer: SocketAddr, emulator: &Mutex<Emulator>, m
         streamed.unwrap_or(why)
     });
     tracing::info!("RTDE client {peer} gone: {why}");
+    drop(registration);
     let names = session.lock().map(|s| s.input_names()).unwrap_or_default();
     if let Ok(mut e) = emulator.lock() {
         e.controller.release_inputs(&names);
     }
+}
+
+/// Whether bytes the client sent wait in `socket`, not read yet.
+fn unread(socket: &TcpStream) -> bool {
+    let mut n: libc::c_int = 0;
+    // SAFETY: FIONREAD stores one int through the pointer, which is valid for the call; the
+    // descriptor stays open while `socket` lives.
+    let r = unsafe { libc::ioctl(socket.as_raw_fd(), libc::FIONREAD, &mut n) };
+    r == 0 && n > 0
 }
 
 /// Reads requests and writes their answers until the connection ends; why it ended.
@@ -319,11 +379,14 @@ fn answer_requests(
     session: &Mutex<Session>,
     writer: &Mutex<TcpStream>,
     emulator: &Mutex<Emulator>,
+    pace: &SessionPace,
 ) -> String {
     let mut framer = Framer::default();
     let mut buf = [0u8; 4096];
     loop {
-        match stream.read(&mut buf) {
+        let read = stream.read(&mut buf);
+        pace.read();
+        match read {
             Ok(0) => return "the connection was closed".to_string(),
             Ok(n) => framer.push(&buf[..n]),
             Err(e) => return e.to_string(),
@@ -365,6 +428,7 @@ fn stream_samples(
     session: &Mutex<Session>,
     writer: &Mutex<TcpStream>,
     emulator: &Mutex<Emulator>,
+    pace: &SessionPace,
     done: &AtomicBool,
     epoch: u64,
 ) -> Option<String> {
@@ -419,7 +483,10 @@ fn stream_samples(
             next = Some(if late { Instant::now() + period } else { at });
         }
         let wait = next.map_or(POLL, |at| at.saturating_duration_since(Instant::now()).min(POLL));
+        // Only this sleep tells whether mock-ur is behind: overslept, the thread was held up.
+        pace.sleeping_until(Some(Instant::now() + wait));
         std::thread::sleep(wait);
+        pace.sleeping_until(None);
     }
     None
 }
