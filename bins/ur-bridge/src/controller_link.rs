@@ -2,10 +2,13 @@
 //! of a [`Sample`], the register frame, and the tool outputs when the gripper hangs on
 //! them), the handshake over TCP with timeouts, and each data package read as a typed
 //! [`Sample`]. A package that does not decode, or a field of the wrong type, is an error:
-//! the caller closes the connection and reconnects.
+//! the caller closes the connection and reconnects. So is a controller silent for the
+//! timeout, unless the timeout itself came late: then this process was held up (the machine
+//! stalled it, and on a shared machine the controller's stream with it), and the controller
+//! gets one more timeout.
 
 use std::net::TcpStream;
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 use copycell_model::JointVector;
 use copycell_rtde::Value;
@@ -103,6 +106,18 @@ impl Sample {
     }
 }
 
+/// A read that ends this much later than its timeout was held up in this process: a timeout
+/// fires within a kernel tick (4 ms) or two.
+const HELD_UP: Duration = Duration::from_millis(10);
+
+/// Whether `e`, `waited` after a read with `timeout` began, is that timeout fired later than
+/// [`HELD_UP`] past it: then how long the read waited, and the timeout.
+pub fn late_timeout(e: &std::io::Error, waited: Duration, timeout: Option<Duration>) -> Option<(Duration, Duration)> {
+    use std::io::ErrorKind::{TimedOut, WouldBlock};
+    let timed_out = matches!(e.kind(), WouldBlock | TimedOut);
+    timeout.filter(|t| timed_out && waited > *t + HELD_UP).map(|t| (waited, t))
+}
+
 /// A connection through its handshake.
 pub struct Link {
     client: Client<TcpStream>,
@@ -142,9 +157,26 @@ impl Link {
     }
 
     /// The newest data package: after a hold-up, the packages queued behind it are passed
-    /// over (their moments are gone), so the frame answers the arm as it is now.
+    /// over (their moments are gone), so the frame answers the arm as it is now. A timeout
+    /// that fired late is read past once (see the module's header).
     pub fn read(&mut self) -> Result<Sample, LinkError> {
-        let (values, skipped) = self.client.read_newest_outputs(&self.connected.output)?;
+        let asked = Instant::now();
+        let (values, skipped) = match self.client.read_newest_outputs(&self.connected.output) {
+            Err(ClientError::Io(e)) => {
+                let timeout = self.socket.read_timeout().ok().flatten();
+                let Some((waited, timeout)) = late_timeout(&e, asked.elapsed(), timeout) else {
+                    return Err(ClientError::Io(e).into());
+                };
+                tracing::info!(
+                    "no data package for {:.0} ms, {:.0} ms past the timeout: this process was held up (the machine \
+                     stalled it), so the controller gets one more timeout",
+                    waited.as_secs_f64() * 1e3,
+                    (waited - timeout).as_secs_f64() * 1e3
+                );
+                self.client.read_newest_outputs(&self.connected.output)?
+            }
+            r => r?,
+        };
         if skipped > 0 {
             tracing::debug!("passed over {skipped} queued data packages");
         }
@@ -161,5 +193,28 @@ impl Link {
             self.client.write_inputs(recipe, &values)?;
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::io::{Error, ErrorKind};
+
+    const MS: Duration = Duration::from_millis(1);
+
+    #[test]
+    fn only_a_timeout_that_fired_well_past_its_time_was_this_process_held_up() {
+        let timed_out = Error::from(ErrorKind::WouldBlock);
+        let t = Some(100 * MS);
+        // On time, within a kernel tick or two: the controller was silent.
+        assert_eq!(late_timeout(&timed_out, 104 * MS, t), None);
+        assert_eq!(late_timeout(&Error::from(ErrorKind::TimedOut), 109 * MS, t), None);
+        // 36 ms past it (a virtual machine's host held both CPUs up): this process was held up.
+        assert_eq!(late_timeout(&timed_out, 136 * MS, t), Some((136 * MS, 100 * MS)));
+        assert_eq!(late_timeout(&Error::from(ErrorKind::TimedOut), 136 * MS, t), Some((136 * MS, 100 * MS)));
+        // Other errors are what they are; without a timeout nothing times out.
+        assert_eq!(late_timeout(&Error::from(ErrorKind::ConnectionReset), 900 * MS, t), None);
+        assert_eq!(late_timeout(&timed_out, 900 * MS, None), None);
     }
 }
