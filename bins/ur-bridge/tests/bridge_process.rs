@@ -1,9 +1,10 @@
 //! The real `ur-bridge` against the real `mock-ur` over loopback TCP, with the cell's
 //! channels in real shared memory: the handshake and the state on `cell/robot/state`, a joint
 //! path executed within 1 mrad of its goal, kill -9 of the bridge mid-path (the watchdog
-//! stops the arm within 100 ms) and a restarted bridge reporting the true state, a protective
-//! stop failing the command until `recover`, a dropped connection, and the gripper on the
-//! Robotiq socket and on a tool output.
+//! stops the arm within 100 ms) and a restarted bridge reporting the true state, the machine
+//! holding mock-ur (and the bridge) up mid-path for longer than the watchdog's timeout
+//! without tripping it, a protective stop failing the command until `recover`, a dropped
+//! connection, and the gripper on the Robotiq socket and on a tool output.
 #![allow(clippy::unwrap_used)] // a test that cannot unwrap has failed
 
 use std::net::{TcpListener, TcpStream};
@@ -37,6 +38,7 @@ struct Rig {
     commands: Publisher<RobotCommandMsg>,
     states: Subscriber<RobotStateMsg>,
     ports: Ports,
+    mock: u32,
     bridge: u32,
     next_id: u64,
 }
@@ -65,11 +67,11 @@ impl Rig {
         let node = cell.node("test");
         let commands = node.publisher(&ROBOT_COMMAND).unwrap();
         let states = node.subscriber(&ROBOT_STATE).unwrap();
-        let mut rig = Rig { cell, node, commands, states, ports, bridge: 0, next_id: 0 };
+        let mut rig = Rig { cell, node, commands, states, ports, mock: 0, bridge: 0, next_id: 0 };
         let mut cmd = rig.cell.command("mock-ur");
         cmd.args(["run", "--config"]).arg(&rig.cell.config_path).args(rig.port_args()).args(mock_args);
         cmd.stderr(Stdio::null());
-        rig.cell.spawn(cmd);
+        rig.mock = rig.cell.spawn(cmd);
         wait_for(Duration::from_secs(10), "mock-ur listening", || TcpStream::connect((host.as_str(), ports.rtde)).ok());
         rig.start_bridge();
         rig.wait_state(Duration::from_secs(10), "the program playing", |s| s.program_running);
@@ -140,6 +142,13 @@ fn path(from: JointVector, j: usize, dq: f64, t: f64) -> JointPath {
     cell_harness::smooth_move(from, j, dq, t)
 }
 
+/// `kill -<signal>` to each of `pids`, in order.
+fn signal(signal: &str, pids: &[u32]) {
+    let status =
+        std::process::Command::new("kill").arg(format!("-{signal}")).args(pids.iter().map(u32::to_string)).status();
+    assert!(status.unwrap().success(), "kill -{signal} {pids:?}");
+}
+
 #[test]
 fn the_bridge_reports_the_arm_and_executes_a_path_within_a_milliradian() {
     let _serial = serial();
@@ -200,6 +209,46 @@ fn kill_9_mid_path_the_watchdog_stops_the_arm_and_a_new_bridge_reports_the_true_
     rig.wait_state(Duration::from_secs(10), "the program playing again", |s| s.program_running);
     let id = rig.send(CommandKind::JointPath(path(rest, 0, -0.2, 1.0)));
     assert_eq!(rig.outcome(id, Duration::from_secs(10)).command_state, CommandState::Done);
+}
+
+#[test]
+fn the_machine_holding_mock_ur_and_the_bridge_up_mid_path_trips_no_watchdog() {
+    let _serial = serial();
+    // The demo's 4× clock and the cell's 20 Hz watchdog: 50 ms of real time without a fresh
+    // heartbeat would trip it; the bridge takes 100 ms of silence for a lost connection.
+    let mut rig = Rig::start(4.0, &[]);
+    let start = rig.wait_state(Duration::from_secs(2), "a state", |_| true);
+    let id = rig.send(CommandKind::JointPath(path(start.q, 0, 0.5, 8.0)));
+    rig.wait_state(Duration::from_secs(5), "the arm moving", |s| s.last_command == Some(id) && s.qd[0].abs() > 0.05);
+    // mock-ur alone held up for 80 ms: no data packages, so no heartbeats; its clock stands still.
+    signal("STOP", &[rig.mock]);
+    std::thread::sleep(Duration::from_millis(80));
+    signal("CONT", &[rig.mock]);
+    std::thread::sleep(Duration::from_millis(300));
+    // Both held up, as a virtual machine's host holds up its CPUs: the bridge for 150 ms, then
+    // waiting for the stream while mock-ur is held up 20 ms more.
+    signal("STOP", &[rig.mock, rig.bridge]);
+    std::thread::sleep(Duration::from_millis(150));
+    signal("CONT", &[rig.bridge]);
+    std::thread::sleep(Duration::from_millis(20));
+    signal("CONT", &[rig.mock]);
+    let end = rig.outcome(id, Duration::from_secs(10));
+    assert_eq!(end.command_state, CommandState::Done, "{end:?}");
+    assert!(end.program_running, "the watchdog did not stop the program");
+    // The watchdog still guards the link: a bridge held up while mock-ur runs stops the program.
+    let (mut observer, recipe) = rig.observer();
+    let id = rig.send(CommandKind::JointPath(path(end.q, 0, -0.5, 8.0)));
+    rig.wait_state(Duration::from_secs(5), "the arm moving", |s| s.last_command == Some(id) && s.qd[0].abs() > 0.05);
+    signal("STOP", &[rig.bridge]);
+    let stopped = Instant::now();
+    let after = loop {
+        if observer.read_outputs(&recipe).unwrap()[3] == Value::Uint32(1) {
+            break stopped.elapsed();
+        }
+        assert!(stopped.elapsed() < Duration::from_secs(1), "the watchdog never stopped the program");
+    };
+    signal("CONT", &[rig.bridge]);
+    assert!(after < Duration::from_millis(100), "the program stopped {after:?} after the bridge");
 }
 
 #[test]
