@@ -20,6 +20,9 @@
 //! - [`workcell`]: the primitives on the cell's table, held by the gripper's fingers and
 //!   laid out for each build (with `--primitives`);
 //! - [`emulator`]: all of the above as one value behind one lock, ticked by the control loop;
+//! - [`pace`]: mock-ur's own delays (the machine stalling its control loop, a stream or a
+//!   reader), during which the controller's clock stands still, so the watchdog never takes
+//!   them for the client's silence;
 //! - [`lines`]: the line framing of the two text sockets.
 //!
 //! The binary (`src/main.rs`) only wires these to sockets and to the control loop's clock.
@@ -30,6 +33,7 @@ pub mod emulator;
 pub mod faults;
 pub mod gripper_emulation;
 pub mod lines;
+pub mod pace;
 pub mod rtde_session;
 pub mod script_emulation;
 pub mod workcell;
