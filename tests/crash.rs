@@ -18,7 +18,7 @@ use copycell_messages::SupervisorMsg;
 use copycell_model::execution::Phase;
 use copycell_model::{Plan, ProcessStatus};
 use copycell_planner::suite;
-use copycell_sim_world::{BuildReport, WORLD_FILE, World};
+use copycell_sim_world::{BuildReport, World};
 use copycell_transport::Subscriber;
 use copycell_transport::channels::SUPERVISOR;
 
@@ -111,9 +111,9 @@ fn finish(mut sup: Child, log: &Path) -> (i32, String) {
 /// The invariants of a finished build.
 fn check_build(cell: &TestCell, what: &str) {
     let state = cell.config.state_dir();
-    let plan = Plan::from_json_str(&std::fs::read_to_string(state.join("build-plan.json")).unwrap()).unwrap();
+    let plan = Plan::from_json_str(&std::fs::read_to_string(cell.config.build_plan_file()).unwrap()).unwrap();
     let id = plan.id().to_string();
-    let world = World::load(&state.join(WORLD_FILE)).unwrap();
+    let world = World::load(&cell.config.mock_world_file()).unwrap();
     let report = BuildReport::compare(&plan, &world, cell.config.build_area.offset());
     assert_eq!(report.faults(), Vec::<String>::new(), "{what}");
     let max = report.max_error_m().unwrap();

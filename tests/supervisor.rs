@@ -126,6 +126,10 @@ fn once_with(cell: &TestCell, scene: &std::path::Path, extra: &[&str]) -> (i32, 
 fn summary_holds(text: &str, what: &str) {
     assert!(text.contains("8 detected and 3 inferred"), "{what}: {text}");
     assert!(text.contains("stands: yes"), "{what}: {text}");
+    // The built line ends with its error: any fault (a primitive not placed, picked twice, a
+    // world of another build) would follow it after a semicolon.
+    let built = text.lines().find(|l| l.contains("built: final error")).unwrap_or_default();
+    assert!(!built.contains(';'), "{what}: faults in the build: {built}");
     let max_mm: f64 = text
         .split("final error against the plan: max ")
         .nth(1)

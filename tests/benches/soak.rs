@@ -6,9 +6,9 @@
 //! build it prints the pipeline's latency from the scene file landing in the inbox (to the
 //! scene on `cell/scene`, the plan on `cell/plan`, and motion's first robot command, from the
 //! channels' header stamps), the build time, the build summary's final error and standing,
-//! and the resident memory of every process. It fails if a build fails, if any process's
-//! resident memory grows by 10 % or more from the 2nd build to the 20th, or if shared memory
-//! is left after the cell stops.
+//! and the resident memory of every process. It fails if a build fails, does not stand, or
+//! ends 2 mm or more from its plan, if any process's resident memory grows by 10 % or more
+//! from the 2nd build to the 20th, or if shared memory is left after the cell stops.
 //!
 //! `COPYCELL_SOAK_BUILDS=N` runs N builds instead of 20; `COPYCELL_SOAK_ROBOT=ur-sim` runs
 //! the robot side as `ur-bridge` and `mock-ur`.
@@ -160,6 +160,9 @@ fn main() {
             b.build_s,
             b.summary
         );
+        if !b.summary.contains("stands: yes") || max_error_mm(&b.summary).is_none_or(|e| e >= 2.0) {
+            failed.push(format!("build {} ({name}): {}", k + 1, b.summary));
+        }
         done.push(b);
     }
 
@@ -283,6 +286,11 @@ fn summary_of(log: &Path, plan: ContentId) -> Option<String> {
     let error = block.lines().find(|l| l.contains("final error against the plan"))?;
     let error = error.split("final error against the plan: ").nth(1)?;
     Some(format!("{}; {}", error.trim(), stands.trim_start_matches("[copycell]").trim()))
+}
+
+/// The largest error of a summary line (`max X mm, …`).
+fn max_error_mm(summary: &str) -> Option<f64> {
+    summary.strip_prefix("max ")?.split(" mm").next()?.parse().ok()
 }
 
 /// A scene folder dropped into the inbox at once (copied beside it, then renamed).

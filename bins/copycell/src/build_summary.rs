@@ -3,24 +3,23 @@
 //! is from the plan and whether it stands, how long the pipeline took to its first robot
 //! command, how fast commands reached the robot side, and where the picture of the result is.
 //!
-//! The plan and its scene are the build motion stored (`state/build-plan.json`,
-//! `state/build-scene.json`). With a simulated robot side (`mock`, `ur-sim`) the built
-//! structure is its world file (`state/mock-world.json`); a real robot's is not observed,
-//! and the summary says so.
+//! The plan and its scene are the ones the supervisor saw on `cell/plan` and `cell/scene`
+//! ([`Recent`]), or else the build motion stored (`state/build-plan.json`,
+//! `state/build-scene.json`), if that is the same plan. With a simulated robot side (`mock`,
+//! `ur-sim`) the built structure is its world file (`state/mock-world.json`), if that was laid
+//! out for this build; a real robot's is not observed, and the summary says so.
 
-use std::collections::HashMap;
+use std::collections::{HashMap, VecDeque};
 use std::fmt::{self, Write};
 use std::path::{Path, PathBuf};
 
 use copycell_config::durable::write_atomic;
+use copycell_config::{Backend, CellConfig};
 use copycell_messages::CommandDelivery;
 use copycell_model::{ContentId, Plan, Scene};
 use copycell_planner::{Settings, render, verify};
-use copycell_sim_world::{BUILD_SCENE_FILE, BuildReport, WORLD_FILE, Where, World};
+use copycell_sim_world::{BuildReport, Where, World};
 use nalgebra::Vector3;
-
-/// The file of the build's plan in `state/` (motion's `BuildStore`).
-pub const BUILD_PLAN_FILE: &str = "build-plan.json";
 
 #[derive(Debug, thiserror::Error)]
 pub enum SummaryError {
@@ -28,6 +27,44 @@ pub enum SummaryError {
     File { path: PathBuf, reason: String },
     #[error("{path}: holds plan {found}, not {wanted}")]
     OtherPlan { path: PathBuf, found: ContentId, wanted: ContentId },
+    #[error("{path}: plan {plan} is not for the scene beside it")]
+    OtherScene { path: PathBuf, plan: ContentId },
+}
+
+/// The newest scenes and plans seen on the channels (a few of each), by id.
+#[derive(Clone, Debug, Default)]
+pub struct Recent {
+    scenes: VecDeque<Scene>,
+    plans: VecDeque<(ContentId, Plan)>,
+}
+
+/// How many scenes and plans [`Recent`] keeps.
+const RECENT: usize = 8;
+
+impl Recent {
+    pub fn scene(&mut self, scene: Scene) {
+        let id = scene.id();
+        self.scenes.retain(|s| s.id() != id);
+        self.scenes.push_back(scene);
+        if self.scenes.len() > RECENT {
+            self.scenes.pop_front();
+        }
+    }
+
+    pub fn plan(&mut self, id: ContentId, plan: Plan) {
+        self.plans.retain(|(p, _)| *p != id);
+        self.plans.push_back((id, plan));
+        if self.plans.len() > RECENT {
+            self.plans.pop_front();
+        }
+    }
+
+    /// Plan `id` and the scene it was made for, if both were seen.
+    pub fn build(&self, id: ContentId) -> Option<(Plan, Scene)> {
+        let (_, plan) = self.plans.iter().find(|(p, _)| *p == id)?;
+        let scene = self.scenes.iter().find(|s| Some(s.id()) == plan.scene_id)?;
+        Some((plan.clone(), scene.clone()))
+    }
 }
 
 /// When each stage of the pipeline first published (`CLOCK_MONOTONIC`, ns), from the
@@ -107,8 +144,8 @@ impl fmt::Display for Latency {
 pub enum Standing {
     Stands,
     Falls(String),
-    /// A real robot: the built structure is not observed.
-    NotObserved,
+    /// What was built is not this plan's structure, so it is not judged: why.
+    NotJudged(String),
 }
 
 /// The built structure, where a simulated robot side reports it.
@@ -135,30 +172,40 @@ fn read(path: &Path) -> Result<String, SummaryError> {
     std::fs::read_to_string(path).map_err(|e| SummaryError::File { path: path.into(), reason: e.to_string() })
 }
 
-/// The stored build of `plan_id` in `state_dir`: its plan and scene.
-pub fn stored_build(state_dir: &Path, plan_id: ContentId) -> Result<(Plan, Scene), SummaryError> {
-    let plan_path = state_dir.join(BUILD_PLAN_FILE);
+/// The stored build of `plan_id`: its plan and scene, if the files hold that plan and the
+/// scene it was made for.
+pub fn stored_build(config: &CellConfig, plan_id: ContentId) -> Result<(Plan, Scene), SummaryError> {
+    let plan_path = config.build_plan_file();
     let plan = Plan::from_json_str(&read(&plan_path)?)
         .map_err(|e| SummaryError::File { path: plan_path.clone(), reason: e.to_string() })?;
     if plan.id() != plan_id {
         return Err(SummaryError::OtherPlan { path: plan_path, found: plan.id(), wanted: plan_id });
     }
-    let scene_path = state_dir.join(BUILD_SCENE_FILE);
+    let scene_path = config.build_scene_file();
     let scene = Scene::from_json_str(&read(&scene_path)?)
-        .map_err(|e| SummaryError::File { path: scene_path, reason: e.to_string() })?;
+        .map_err(|e| SummaryError::File { path: scene_path.clone(), reason: e.to_string() })?;
+    if plan.scene_id != Some(scene.id()) {
+        return Err(SummaryError::OtherScene { path: scene_path, plan: plan_id });
+    }
     Ok((plan, scene))
 }
 
-/// The built structure of `plan` in the simulated world `world`, and whether it stands.
+/// The built structure of `plan` in the simulated world `world`, and whether it stands: it
+/// is judged only if the world was laid out for this build and every primitive was placed.
 pub fn built(scene: &Scene, plan: &Plan, world: &World, offset: Vector3<f64>, settings: &Settings) -> Built {
     let report = BuildReport::compare(plan, world, offset);
     let dropped: Vec<String> =
         report.steps.iter().filter(|s| s.at == Some(Where::Dropped)).map(|s| format!("`{}`", s.object)).collect();
-    let standing = if !dropped.is_empty() {
+    let unplaced = report.steps.iter().filter(|s| s.at != Some(Where::Placed)).count();
+    let standing = if !report.same_build {
+        Standing::NotJudged("the simulated world was laid out for another build".into())
+    } else if !dropped.is_empty() {
         Standing::Falls(format!("{} dropped", dropped.join(", ")))
+    } else if unplaced > 0 {
+        Standing::NotJudged(format!("{unplaced} primitives are not placed"))
     } else {
         match report.built_plan(plan) {
-            None => Standing::Falls("the simulated world misses primitives".into()),
+            None => Standing::NotJudged("the simulated world misses primitives".into()),
             Some(b) => {
                 let centres: Vec<Vector3<f64>> = b.steps.iter().map(|s| s.place.position()).collect();
                 match verify::built_stands(scene, plan, &centres, settings) {
@@ -171,9 +218,30 @@ pub fn built(scene: &Scene, plan: &Plan, world: &World, offset: Vector3<f64>, se
     Built { report, standing }
 }
 
-/// The world file of a simulated robot side, if there is one that reads.
-pub fn simulated_world(state_dir: &Path) -> Option<World> {
-    World::load(&state_dir.join(WORLD_FILE))
+/// The summary of the build of `plan_id`, which just ended, with its picture written: the
+/// plan and scene from `recent` (or the stored build), the built structure from the simulated
+/// robot side's world file (a real robot's is not observed).
+pub fn summarise(
+    config: &CellConfig,
+    plan_id: ContentId,
+    recent: &Recent,
+    timeline: &Timeline,
+    delivery: Option<CommandDelivery>,
+) -> Result<BuildSummary, SummaryError> {
+    let (plan, scene) = match recent.build(plan_id) {
+        Some(b) => b,
+        None => stored_build(config, plan_id)?,
+    };
+    let built = (config.robot.backend != Backend::Ur)
+        .then(|| World::load(&config.mock_world_file()))
+        .flatten()
+        .map(|world| built(&scene, &plan, &world, config.build_area.offset(), &Settings::from_config(config)));
+    let mut summary = BuildSummary::new(plan_id, &scene, plan, built);
+    summary.latency = timeline.latency(plan_id);
+    summary.delivery = delivery;
+    let dir = config.builds_dir();
+    summary.write_picture(&scene, &dir).map_err(|e| SummaryError::File { path: dir, reason: e.to_string() })?;
+    Ok(summary)
 }
 
 impl BuildSummary {
@@ -202,7 +270,7 @@ impl BuildSummary {
                 p.status, p.reward, p.rollouts, p.elapsed_ms, p.seed
             ),
             format!(
-                "  primitives: {} placed, {} detected and {} inferred (hidden from the camera); {} detections left unmatched",
+                "  primitives: {} in the plan, {} detected and {} inferred (hidden from the camera); {} detections left unmatched",
                 p.steps.len(),
                 self.detected,
                 self.inferred,
@@ -217,7 +285,7 @@ impl BuildSummary {
                         "  stands: yes (the exact static check on the built poses, no primitive dropped)".to_string()
                     }
                     Standing::Falls(why) => format!("  stands: NO: {why}"),
-                    Standing::NotObserved => "  stands: not observed".to_string(),
+                    Standing::NotJudged(why) => format!("  stands: not judged: {why}"),
                 });
             }
             None => lines.push(
@@ -229,7 +297,7 @@ impl BuildSummary {
         }
         if let Some(d) = self.delivery.filter(|d| d.count > 0) {
             lines.push(format!(
-                "  commands: {} reached the robot side {:.0} µs after publishing on average (max {} µs)",
+                "  commands: since the robot side started, {} reached it {:.0} µs after publishing on average (max {} µs)",
                 d.count,
                 d.mean_us().unwrap_or(0.0),
                 d.max_us
@@ -263,7 +331,8 @@ pub fn picture(scene: &Scene, plan: &Plan, built: Option<&Plan>, standing: Optio
         let verdict = match standing {
             Some(Standing::Stands) => "stands".to_string(),
             Some(Standing::Falls(why)) => format!("FALLS: {why}"),
-            _ => String::new(),
+            Some(Standing::NotJudged(why)) => format!("not judged: {why}"),
+            None => String::new(),
         };
         // The built poses make another plan id; the footer names the plan that was built.
         let panel = render::render(scene, b)
@@ -342,6 +411,7 @@ mod tests {
         let (plan, _) = copycell_planner::solve(scene, &Settings::default(), &mut || false).unwrap();
         let offset = Vector3::new(0.1, -0.2, 0.0);
         let mut world = World::laid_out(scene);
+        world.build = Some(plan.id());
         for step in &plan.steps {
             let p = world.prims.iter_mut().find(|p| p.id == step.object).unwrap();
             p.pose = Translation3::from(offset) * step.place.isometry();
@@ -367,6 +437,14 @@ mod tests {
         let b = built(scene, &plan, &world, offset, &Settings::default());
         assert_eq!(b.standing, Standing::Falls(format!("`{}` dropped", top.object)));
         assert_eq!(b.report.faults(), vec![format!("`{}` is dropped, not placed", top.object)]);
+        // One still on the table is not judged; nor is a world laid out for another build.
+        world.prims[k].at = Where::Table;
+        let b = built(scene, &plan, &world, offset, &Settings::default());
+        assert_eq!(b.standing, Standing::NotJudged("1 primitives are not placed".into()));
+        world.build = Some(ContentId(1));
+        let b = built(scene, &plan, &world, offset, &Settings::default());
+        assert!(matches!(&b.standing, Standing::NotJudged(why) if why.contains("another build")), "{:?}", b.standing);
+        assert!(b.report.faults()[0].contains("another build"));
     }
 
     #[test]

@@ -12,7 +12,7 @@ use copycell_config::{CellConfig, Overrides};
 use copycell_messages::{ExecutionMsg, Message, PlanMsg, RobotStateMsg, SceneMsg, SupervisorMsg, monotonic_ns};
 use copycell_model::{ContentId, ControlCommand, Outcome};
 use copycell_process::{default_config_path, exit, init_logging};
-use copycell_supervisor::build_summary::{self, BuildSummary, Timeline};
+use copycell_supervisor::build_summary::{self, Recent, Timeline};
 use copycell_supervisor::once::{Finish, LastStage, OnceWatch};
 use copycell_supervisor::operator;
 use copycell_supervisor::process_spec::{binary_dir, cell_processes, runnable};
@@ -258,7 +258,13 @@ fn up(args: UpArgs) -> ExitCode {
     if let Some(p) = &prepared {
         timeline.queued(p.id, queued_ns);
     }
-    let finish = supervise(&mut sup, &ice, &stop, once, Summaries { config: &config, timeline: timeline.into() });
+    let finish = supervise(
+        &mut sup,
+        &ice,
+        &stop,
+        once,
+        Summaries { config: &config, timeline: timeline.into(), recent: Default::default() },
+    );
     say("stopping the cell");
     sup.stop_all(
         Duration::from_millis(config.restart.stop_grace_ms),
@@ -370,33 +376,16 @@ struct Pipeline<'a> {
 struct Summaries<'a> {
     config: &'a CellConfig,
     timeline: std::cell::RefCell<Timeline>,
+    recent: std::cell::RefCell<Recent>,
 }
 
 impl Summaries<'_> {
     /// Prints the summary of the build of `plan_id`, which just ended, and writes its picture.
     fn print(&self, plan_id: ContentId, states: &Subscriber<RobotStateMsg>) {
-        let config = self.config;
-        let state_dir = config.state_dir();
-        let (plan, scene) = match build_summary::stored_build(&state_dir, plan_id) {
-            Ok(b) => b,
-            Err(e) => {
-                say(&format!("no build summary: {e}"));
-                return;
-            }
-        };
-        let simulated = config.robot.backend != copycell_config::Backend::Ur;
-        let built = simulated.then(|| build_summary::simulated_world(&state_dir)).flatten().map(|world| {
-            let settings = copycell_planner::Settings::from_config(config);
-            build_summary::built(&scene, &plan, &world, config.build_area.offset(), &settings)
-        });
-        let mut summary = BuildSummary::new(plan_id, &scene, plan, built);
-        summary.latency = self.timeline.borrow().latency(plan_id);
-        summary.delivery = states.latest().ok().flatten().map(|m| m.command_delivery);
-        if let Err(e) = summary.write_picture(&scene, &config.builds_dir()) {
-            say(&format!("cannot write the picture in {}: {e}", config.builds_dir().display()));
-        }
-        for line in summary.lines() {
-            say(&line);
+        let delivery = states.latest().ok().flatten().map(|m| m.command_delivery);
+        match build_summary::summarise(self.config, plan_id, &self.recent.borrow(), &self.timeline.borrow(), delivery) {
+            Ok(summary) => summary.lines().iter().for_each(|l| say(l)),
+            Err(e) => say(&format!("no build summary: {e}")),
         }
     }
 }
@@ -410,6 +399,7 @@ impl Pipeline<'_> {
                 continue;
             }
             let Ok(s) = m.to_domain() else { continue };
+            self.summaries.recent.borrow_mut().scene(s.clone());
             say(&format!(
                 "scene `{}` ({id}) on cell/scene: {} layout primitives, {} detections",
                 s.name,
@@ -423,6 +413,7 @@ impl Pipeline<'_> {
         while let Some(m) = self.plans.receive()? {
             let Ok(plan) = m.to_domain() else { continue };
             self.summaries.timeline.borrow_mut().plan(m.plan_id(), plan.scene_id, m.header().stamp_ns);
+            self.summaries.recent.borrow_mut().plan(m.plan_id(), plan.clone());
             say(&format!(
                 "plan {} for scene {}: {:?}, {} steps, {} rollouts, {:.1} ms",
                 m.plan_id(),

@@ -34,7 +34,7 @@ pub fn cell_processes(backend: Backend) -> Vec<ProcessSpec> {
         Backend::Mock => specs.push(p("mock-robot", "mock-robot", "issue 5")),
         Backend::Ur => specs.push(p("ur-bridge", "ur-bridge", "issue 5")),
         Backend::UrSim => {
-            // The mock has no primitives: its gripper closes on the one the cell expects.
+            // mock-ur simulates the primitives on its table, as mock-robot does.
             specs.push(ProcessSpec { args: vec!["--primitives"], ..p("mock-ur", "mock-ur", "issue 5") });
             specs.push(p("ur-bridge", "ur-bridge", "issue 5"));
         }

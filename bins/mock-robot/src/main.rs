@@ -15,7 +15,7 @@ use copycell_mock_robot::sim::{Event, Faults, Settings, Sim};
 use copycell_mock_robot::state_faults::StateFaults;
 use copycell_model::{ControlCommand, ControlOutcome};
 use copycell_process::{default_config_path, exit, init_logging, load_config};
-use copycell_sim_world::{BUILD_SCENE_FILE, BuildLayout, HandEvent, WORLD_FILE, World};
+use copycell_sim_world::{BuildLayout, World};
 use copycell_transport::channels::{ROBOT_COMMAND, ROBOT_STATE};
 use copycell_transport::waitset::{self, CallbackProgression};
 use copycell_transport::{CellNode, IceoryxConfig, SignalHandling, TransportError, iceoryx2_config};
@@ -78,8 +78,8 @@ fn main() -> ExitCode {
             return ExitCode::from(exit::BAD_INPUT);
         }
     };
-    let world_file = config.state_dir().join(WORLD_FILE);
-    let layout = BuildLayout::new(config.state_dir().join(BUILD_SCENE_FILE));
+    let world_file = config.mock_world_file();
+    let layout = BuildLayout::new(config.build_plan_file(), config.build_scene_file());
     let world = World::load(&world_file).unwrap_or_default();
     let mut sim = Sim::new(
         Arm::of(config.robot.model),
@@ -173,13 +173,8 @@ fn serve(
         let was_moving = sim.moving();
         for event in sim.advance(now.duration_since(last).as_secs_f64() * scale) {
             match &event {
-                Event::Hand(HandEvent::Dropped(id)) => {
-                    tracing::warn!("`{id}` released with nothing under its centre of mass: dropped")
-                }
-                Event::Hand(HandEvent::ClosedOnNothing) => tracing::warn!("the gripper closed on nothing"),
+                Event::Hand(h) => h.log(),
                 Event::ProtectiveStop => tracing::warn!("injected protective stop"),
-                Event::Hand(HandEvent::Grasped(id)) => tracing::info!("grasped `{id}`"),
-                Event::Hand(HandEvent::Placed(id)) => tracing::info!("placed `{id}`"),
             }
             changed |= matches!(event, Event::Hand(_));
         }

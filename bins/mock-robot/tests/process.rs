@@ -10,7 +10,7 @@ use cell_harness::{TestCell, wait_for};
 use copycell_messages::{PlanMsg, SceneMsg};
 use copycell_model::execution::Outcome;
 use copycell_planner::suite;
-use copycell_sim_world::{BuildReport, WORLD_FILE, World};
+use copycell_sim_world::{BuildReport, World};
 use copycell_transport::channels::{EXECUTION, PLAN, SCENE};
 
 #[test]
@@ -44,7 +44,7 @@ fn motion_builds_a_plan_on_the_mock_and_every_primitive_ends_on_its_place() {
         None
     });
     assert_eq!(done.plan_id, plan.id());
-    let world = World::load(&cell.config.state_dir().join(WORLD_FILE)).unwrap();
+    let world = World::load(&cell.config.mock_world_file()).unwrap();
     let report = BuildReport::compare(&plan, &world, cell.config.build_area.offset());
     assert_eq!(report.faults(), Vec::<String>::new());
     assert!(report.max_error_m().unwrap() < 0.002, "{report}");

@@ -14,7 +14,6 @@ use crate::faults::{FaultError, FaultPlan, Faults};
 use crate::gripper_emulation::{Gripper, GripperError};
 use crate::script_emulation::{Limits, PLAYING, ProgramParams, STOPPED, ScriptEmulation};
 use crate::workcell::Workcell;
-use copycell_sim_world::HandEvent;
 
 /// The line a program must hold to be taken for `config/ur5_control.script`.
 pub const CONTROL_PROGRAM: &str = "def copycell_control():";
@@ -116,19 +115,14 @@ impl Emulator {
             Some(program) => program.tick(c, frame.as_ref(), dt),
             None => c.timestamp += dt,
         }
-        self.gripper.tick(dt);
+        // The primitives first: fingers that start closing this period find their object
+        // before they move (at a fast clock one period moves them centimetres).
         if let Some(cell) = &mut self.workcell {
             for event in cell.tick(&self.controller, &mut self.gripper) {
-                match event {
-                    HandEvent::Grasped(id) => tracing::info!("grasped `{id}`"),
-                    HandEvent::Placed(id) => tracing::info!("placed `{id}`"),
-                    HandEvent::Dropped(id) => {
-                        tracing::warn!("`{id}` released with nothing under its centre of mass: dropped")
-                    }
-                    HandEvent::ClosedOnNothing => tracing::warn!("the gripper closed on nothing"),
-                }
+                event.log();
             }
         }
+        self.gripper.tick(dt);
     }
 
     /// A protective stop, as a real UR makes one: the arm halts at once and the program stops.

@@ -104,6 +104,14 @@ impl Gripper {
         Ok(())
     }
 
+    /// The object between stalled fingers is gone (it was not where they closed): they close on.
+    pub fn slip(&mut self) {
+        self.object_at = None;
+        if self.obj == object::STALLED_CLOSING {
+            self.obj = object::MOVING;
+        }
+    }
+
     /// Whether the fingers are moving towards a more closed position.
     pub fn closing(&self) -> bool {
         self.moving() && f64::from(self.pre) > self.position

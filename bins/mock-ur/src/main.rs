@@ -250,6 +250,14 @@ fn control_loop(shared: &Shared, stop: &AtomicBool, scale: f64, watchdog: Durati
             && let Ok(mut e) = shared.emulator.lock()
         {
             e.tick(PERIOD.as_secs_f64() * scale);
+            let unsaved = e.workcell.as_mut().and_then(|w| w.take_unsaved());
+            drop(e);
+            // Written outside the lock: the RTDE threads go on meanwhile.
+            if let Some((path, world)) = unsaved
+                && let Err(e) = world.save(&path)
+            {
+                tracing::error!("{}: cannot write the world: {e}", path.display());
+            }
         }
         let next = schedule.advance();
         std::thread::sleep(next.saturating_duration_since(Instant::now()));

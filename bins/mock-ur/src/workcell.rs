@@ -3,13 +3,15 @@
 //! to close, the primitive between them (if any) becomes the gripper's object, so they stall
 //! on it and `OBJ` says holding; it then moves with the flange until the fingers open, and is
 //! placed or dropped. Before a new build's first grasp the table is laid out afresh from the
-//! build motion stored, and the world is written to `state/mock-world.json` on every change
-//! (`copycell-sim-world`, shared with `mock-robot`).
+//! build motion stored, and the world is written to `state/mock-world.json` after every change
+//! (`copycell-sim-world`, shared with `mock-robot`), by the caller and outside the
+//! controller's lock ([`Workcell::take_unsaved`]): a file write must not hold up the clock.
 
 use std::path::{Path, PathBuf};
 
+use copycell_config::state_files::{BUILD_PLAN, BUILD_SCENE, MOCK_WORLD};
 use copycell_kinematics::Joints;
-use copycell_sim_world::{BUILD_SCENE_FILE, BuildLayout, Hand, HandEvent, WORLD_FILE, World};
+use copycell_sim_world::{BuildLayout, Hand, HandEvent, Where, World};
 
 use crate::controller::ControllerState;
 use crate::gripper_emulation::Gripper;
@@ -22,23 +24,29 @@ pub struct Workcell {
     world_file: PathBuf,
     /// The current closing move has had its object looked up.
     sensed: bool,
+    /// The world changed since [`Workcell::take_unsaved`] last took it.
+    unsaved: bool,
 }
 
 impl Workcell {
     /// The cell whose state folder is `state_dir`; the fingertips `tcp_offset_m` beyond the
     /// flange. The world is the one saved there, if it reads back.
     pub fn new(state_dir: &Path, tcp_offset_m: f64) -> Workcell {
-        let world_file = state_dir.join(WORLD_FILE);
+        let world_file = state_dir.join(MOCK_WORLD);
         let mut world = World::load(&world_file).unwrap_or_default();
         // The controller starts its arm at home: whatever was held when the world was saved
-        // fell (World::load counts it dropped without an arm state); none is kept here.
+        // fell. No arm state is kept here.
         world.arm = None;
+        for p in world.prims.iter_mut().filter(|p| p.at == Where::Held) {
+            p.at = Where::Dropped;
+        }
         Workcell {
             world,
             hand: Hand::new(tcp_offset_m),
-            layout: BuildLayout::new(state_dir.join(BUILD_SCENE_FILE)),
+            layout: BuildLayout::new(state_dir.join(BUILD_PLAN), state_dir.join(BUILD_SCENE)),
             world_file,
             sensed: false,
+            unsaved: false,
         }
     }
 
@@ -50,13 +58,12 @@ impl Workcell {
     pub fn tick(&mut self, controller: &ControllerState, gripper: &mut Gripper) -> Vec<HandEvent> {
         let flange = controller.arm.forward(&Joints::from(controller.q));
         let mut events = Vec::new();
-        let mut changed = false;
         if gripper.closing() && self.hand.holding().is_none() {
             if !self.sensed {
                 self.sensed = true;
                 if let Some(l) = self.layout.follow(&mut self.world) {
                     tracing::info!("{l}");
-                    changed = true;
+                    self.unsaved = true;
                 }
                 let width = self.hand.between_fingers(&self.world, &flange).map(|(_, w)| w);
                 if let Err(e) = gripper.set_object(width) {
@@ -67,18 +74,24 @@ impl Workcell {
             self.sensed = false;
         }
         if gripper.stalled_on_object() && self.hand.holding().is_none() {
-            events.extend(self.hand.close(&mut self.world, &flange));
+            let closed = self.hand.close(&mut self.world, &flange);
+            if closed == Some(HandEvent::ClosedOnNothing) {
+                // The arm moved while the fingers closed: what they stalled on is not there.
+                gripper.slip();
+            }
+            events.extend(closed);
         }
         if gripper.opening() && self.hand.holding().is_some() {
             events.extend(self.hand.open(&mut self.world));
             let _ = gripper.set_object(None);
         }
         self.hand.carry(&mut self.world, &flange);
-        if (changed || !events.is_empty())
-            && let Err(e) = self.world.save(&self.world_file)
-        {
-            tracing::error!("{}: cannot write the world: {e}", self.world_file.display());
-        }
+        self.unsaved |= !events.is_empty();
         events
+    }
+
+    /// The world to write and where, if it changed since it was last taken.
+    pub fn take_unsaved(&mut self) -> Option<(PathBuf, World)> {
+        std::mem::take(&mut self.unsaved).then(|| (self.world_file.clone(), self.world.clone()))
     }
 }

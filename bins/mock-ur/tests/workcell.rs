@@ -1,7 +1,7 @@
 //! The primitives around the emulated controller, without a socket: the first closing move of
 //! a build lays its primitives out, the fingers stall on the primitive between them and the
 //! gripper says holding, it moves with the flange, and opening places it (on the table) or
-//! drops it (in the air); the world file says so. Fingers closing on nothing close fully.
+//! drops it (in the air); the world to save says so. Fingers closing on nothing close fully.
 #![allow(clippy::unwrap_used)] // a test that cannot unwrap has failed
 
 use copycell_kinematics::{Arm, Joints, closest_within_limits, inverse};
@@ -10,6 +10,7 @@ use copycell_mock_ur::gripper_emulation::Gripper;
 use copycell_mock_ur::workcell::Workcell;
 use copycell_planner::suite;
 use copycell_sim_world::{HandEvent, SimPrimitive, Where, World};
+
 use copycell_ur_text::robotiq::{Request, Var, pos_of};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 
@@ -44,7 +45,9 @@ fn the_fingers_hold_the_primitive_between_them_carry_it_and_let_go() {
     let dir = std::env::temp_dir().join(format!("copycell-workcell-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let scene = suite::paper_structures().swap_remove(0).synth.scene;
+    let (plan, _) = copycell_planner::solve(&scene, &copycell_planner::Settings::default(), &mut || false).unwrap();
     std::fs::write(dir.join("build-scene.json"), scene.to_json_string()).unwrap();
+    std::fs::write(dir.join("build-plan.json"), plan.to_json_string()).unwrap();
     let layout = World::laid_out(&scene);
     let home = Joints::from([0.0, -1.57, 1.57, -1.57, -1.57, 0.0]);
     let mut c = ControllerState::running_at(over(&layout.prims[0], &home)).on_arm(Arm::UR5);
@@ -58,7 +61,7 @@ fn the_fingers_hold_the_primitive_between_them_carry_it_and_let_go() {
     request(&mut g, 0.0);
     let events = run(&mut cell, &c, &mut g, 1.0);
     assert_eq!(events, [HandEvent::Grasped(layout.prims[0].id)]);
-    assert_eq!(cell.world().scene, Some(scene.id()));
+    assert_eq!((cell.world().scene, cell.world().build), (Some(scene.id()), Some(plan.id())));
     assert!(g.stalled_on_object());
     let width = layout.prims[0].extent_along(&(c.arm.forward(&Joints::from(c.q)).rotation * Vector3::y()));
     assert!((g.width() - width).abs() < 1e-6, "the fingers stop at its width: {} against {width}", g.width());
@@ -79,8 +82,10 @@ fn the_fingers_hold_the_primitive_between_them_carry_it_and_let_go() {
     request(&mut g, 0.085);
     assert_eq!(run(&mut cell, &c, &mut g, 1.0), [HandEvent::Placed(layout.prims[1].id)]);
 
-    // The world file says so, and a closing move over nothing closes fully.
-    let saved = World::load(&dir.join("mock-world.json")).unwrap();
+    // The world to save says so (once), and a closing move over nothing closes fully.
+    let (path, saved) = cell.take_unsaved().unwrap();
+    assert_eq!(path, dir.join("mock-world.json"));
+    assert!(cell.take_unsaved().is_none(), "taken once");
     assert_eq!((saved.prims[0].at, saved.prims[0].picks), (Where::Dropped, 1));
     assert_eq!((saved.prims[1].at, saved.prims[1].picks), (Where::Placed, 1));
     c.q = home.into();

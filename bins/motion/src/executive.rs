@@ -74,7 +74,8 @@ pub struct BuildStore {
 
 impl BuildStore {
     pub fn new(state_dir: &std::path::Path) -> BuildStore {
-        BuildStore { plan: state_dir.join("build-plan.json"), scene: state_dir.join("build-scene.json") }
+        use copycell_config::state_files::{BUILD_PLAN, BUILD_SCENE};
+        BuildStore { plan: state_dir.join(BUILD_PLAN), scene: state_dir.join(BUILD_SCENE) }
     }
 
     fn save(&self, plan: &Plan, scene: &Scene) -> std::io::Result<()> {
@@ -134,8 +135,6 @@ struct Queued {
 struct InFlight {
     id: CommandId,
     queued: Queued,
-    /// When it was sent: the robot side's silence counts from then at the earliest.
-    sent: Instant,
     deadline: Instant,
 }
 
@@ -334,8 +333,10 @@ impl Executive {
                 self.fault(reason, out, true);
                 return Ok(());
             }
-            let heard = self.robot.as_ref().map_or(f.sent, |(_, at)| (*at).max(f.sent));
-            let silent = now.saturating_duration_since(heard) > self.settings.state_timeout;
+            let silent = self
+                .robot
+                .as_ref()
+                .is_none_or(|(_, at)| now.saturating_duration_since(*at) > self.settings.state_timeout);
             if silent {
                 let reason = format!(
                     "no robot state for {:?} while a command runs; the arm is stopped",
@@ -587,13 +588,21 @@ impl Executive {
         if moving && self.build.as_ref().is_some_and(|b| b.queue.is_none()) {
             return Ok(());
         }
-        // Planning the build's motions takes a while (a second for 20 primitives): the
-        // command goes out that much later than `now`.
+        // Planning the build's motions takes a while (a second for 20 primitives).
         let planning = Instant::now();
         if self.build.as_ref().is_some_and(|b| b.queue.is_none()) && !self.replan(&state, out)? {
             return Ok(());
         }
         let now = now + planning.elapsed();
+        // A command goes out only on a fresh robot state: one older than the state timeout
+        // (the plan came long after it, or planning took long) waits for the next state.
+        let fresh = self
+            .robot
+            .as_ref()
+            .is_some_and(|(_, at)| now.saturating_duration_since(*at) <= self.settings.state_timeout);
+        if !self.settings.dry_run && !fresh {
+            return Ok(());
+        }
         let Some(b) = &mut self.build else { return Ok(()) };
         let Some(queued) = b.queue.as_mut().and_then(|q| q.pop_front()) else { return Ok(()) };
         if self.settings.dry_run {
@@ -614,8 +623,7 @@ impl Executive {
         let step = queued.step.unwrap_or(plan.steps.len().saturating_sub(1));
         let id = self.send(kind, out);
         self.report(out, &plan, step, phase, Outcome::Started, format!("command {}", id.0));
-        self.in_flight =
-            Some(InFlight { id, queued, sent: now, deadline: now + expected + self.settings.timeout_margin });
+        self.in_flight = Some(InFlight { id, queued, deadline: now + expected + self.settings.timeout_margin });
         Ok(())
     }
 

@@ -319,15 +319,20 @@ fn a_command_not_done_in_time_or_a_silent_robot_stops_the_arm() {
     assert!(matches!(out.commands.last().map(|c| &c.kind), Some(CommandKind::Stop)));
     assert!(matches!(exec.pause(), Some(Pause::Fault(r)) if r.contains("no robot state")));
 
-    // The robot's last state older than the timeout when a command is sent (the plan came
-    // late, or its motions took long to plan) is no silence: it counts from the sending.
+    // A plan that comes long after the robot's last state (or whose motions took long to
+    // plan) is not sent on that stale state: the first command waits for a fresh one, and
+    // the silence counts from it.
     let f = Fixture::new("late-plan");
     let mut exec = f.executive();
     let mut out = Outbox::default();
     exec.on_robot_state(f.robot.state.clone(), f.now, &mut out).unwrap();
     let later = f.now + Duration::from_secs(2);
     exec.on_plan(f.plan.clone(), f.scene.clone(), later, &mut out).unwrap();
-    assert_eq!(out.commands.len(), 1, "the first command is sent");
+    assert!(out.commands.is_empty(), "nothing sent on a 2 s old state: {:?}", out.commands);
+    exec.on_tick(later, &mut out).unwrap();
+    assert!(out.commands.is_empty() && exec.pause().is_none());
+    exec.on_robot_state(f.robot.state.clone(), later, &mut out).unwrap();
+    assert_eq!(out.commands.len(), 1, "the first command goes on the fresh state");
     exec.on_tick(later + Duration::from_millis(300), &mut out).unwrap();
     assert!(exec.pause().is_none(), "{:?}", exec.pause());
     exec.on_tick(later + Duration::from_secs(2), &mut out).unwrap();

@@ -460,8 +460,6 @@ fn newest_scene(scenes: &Subscriber<SceneMsg>) -> Option<Scene> {
 }
 
 fn publish(plans: &mut Publisher<PlanMsg>, plan: &Plan) {
-    // The search's tree and solver workspaces are gone: the process shrinks back.
-    copycell_process::memory::release_free_memory();
     let id = plan.id();
     match plans.publish(|m: &mut PlanMsg| m.fill(plan, id)) {
         Ok(reached) => tracing::info!(
@@ -473,4 +471,7 @@ fn publish(plans: &mut Publisher<PlanMsg>, plan: &Plan) {
         ),
         Err(e) => tracing::error!("cannot publish plan {id}: {e}"),
     }
+    // The search's tree and solver workspaces are gone: the process shrinks back, once the
+    // plan is out.
+    copycell_process::memory::release_free_memory();
 }

@@ -104,6 +104,9 @@ fn replay(problem: &Problem, plan: &Plan, heights: bool) -> Result<(State, Vec<V
 /// of the finished structure only, with no stability margin (what was built either stands or
 /// falls). The supports are the plan's; the heights are not checked.
 pub fn built_stands(scene: &Scene, plan: &Plan, centres: &[Vector3<f64>], settings: &Settings) -> Result<(), Flaw> {
+    if centres.len() != plan.steps.len() {
+        return Err(Flaw::Scene(format!("{} built centres for {} steps", centres.len(), plan.steps.len())));
+    }
     let problem = Problem::new(scene, settings).map_err(|e| Flaw::Scene(e.to_string()))?;
     let (state, mut centers) = replay(&problem, plan, false)?;
     for (step, c) in state.steps.iter().zip(centres) {

@@ -778,6 +778,18 @@ impl CellConfig {
     pub fn log_dir(&self) -> PathBuf {
         self.instance_dir().join("log")
     }
+    /// The plan of the build in progress (or the last one), as motion stored it.
+    pub fn build_plan_file(&self) -> PathBuf {
+        self.state_dir().join(state_files::BUILD_PLAN)
+    }
+    /// The scene of that build, stored beside it.
+    pub fn build_scene_file(&self) -> PathBuf {
+        self.state_dir().join(state_files::BUILD_SCENE)
+    }
+    /// The simulated robot side's world (mock-robot's, or mock-ur's with `--primitives`).
+    pub fn mock_world_file(&self) -> PathBuf {
+        self.state_dir().join(state_files::MOCK_WORLD)
+    }
     /// Each finished build's picture (`<plan id>.svg`).
     pub fn builds_dir(&self) -> PathBuf {
         self.instance_dir().join("builds")
@@ -968,4 +980,13 @@ layout_camera = "demo/layout-camera.json"
         let c = CellConfig::from_str(&std::fs::read_to_string(&path).unwrap(), &path, &Overrides::default()).unwrap();
         assert_eq!(c.prefix.as_str(), "copycell_");
     }
+}
+
+/// The files several processes share in `var/<prefix>/state/`, named once.
+pub mod state_files {
+    /// The build in progress: motion writes the scene first, then the plan.
+    pub const BUILD_PLAN: &str = "build-plan.json";
+    pub const BUILD_SCENE: &str = "build-scene.json";
+    /// A simulated robot side's primitives (`copycell-mock-world/1`).
+    pub const MOCK_WORLD: &str = "mock-world.json";
 }

@@ -14,7 +14,7 @@ mod toml_input;
 pub use cell_config::{
     BACKEND_ENV, Backend, BuildAreaSection, CellConfig, CellSection, GripperIo, HOST_ENV, JointLimits, LogSection,
     MotionSection, Overrides, PerceptionSection, PlannerSection, RestartSection, Reward, RobotModel, RobotSection,
-    Search, TableSection,
+    Search, TableSection, state_files,
 };
 pub use copycell_geometry::Gripper;
 pub use prefix::{PREFIX_ENV, Prefix};

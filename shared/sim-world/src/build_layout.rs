@@ -1,20 +1,22 @@
 //! The operator between builds. Before a build, the people running a cell clear its build
 //! area and lay the build's primitives out on the table, where the scene's layout says. A
 //! simulated robot side does the same: it follows the build motion stores before its first
-//! command (`state/build-scene.json`), and when that names a scene other than the one laid
-//! out, and no primitive is held, the world is laid out afresh from it. A robot side that
-//! restarts mid-build keeps its world file, whose scene id matches, and carries on.
+//! command (`state/build-plan.json` and `state/build-scene.json`), and when that is a build
+//! other than the one laid out, and no primitive is held, the world is laid out afresh from
+//! its scene. A robot side that restarts mid-build keeps its world file, whose build id
+//! matches, and carries on.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::SystemTime;
 
-use copycell_model::{ContentId, Scene};
+use copycell_model::{ContentId, Plan, Scene};
 
 use crate::world::World;
 
-/// A scene laid out afresh.
+/// A build laid out afresh.
 #[derive(Clone, Debug, PartialEq)]
 pub struct LaidOut {
+    pub build: ContentId,
     pub scene: ContentId,
     pub name: String,
     pub primitives: usize,
@@ -24,54 +26,65 @@ impl std::fmt::Display for LaidOut {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         write!(
             f,
-            "a new build: the cell cleared, and the {} primitives of scene `{}` ({}) laid out",
-            self.primitives, self.name, self.scene
+            "a new build (plan {}): the cell cleared, and the {} primitives of scene `{}` ({}) laid out",
+            self.build, self.primitives, self.name, self.scene
         )
     }
 }
 
 #[derive(Debug)]
 pub struct BuildLayout {
-    path: PathBuf,
-    /// The file's modification time and length when last read.
+    plan: PathBuf,
+    scene: PathBuf,
+    /// The plan file's modification time and length when last read (it is written last).
     seen: Option<(SystemTime, u64)>,
-    /// The scene the file held when last read.
-    stored: Option<Scene>,
+    /// The build the files held when last read whole: its plan id and scene.
+    stored: Option<(ContentId, Scene)>,
 }
 
 impl BuildLayout {
-    /// Follows the build scene stored at `path`.
-    pub fn new(path: PathBuf) -> BuildLayout {
-        BuildLayout { path, seen: None, stored: None }
+    /// Follows the build stored in `plan` and `scene` (motion's `BuildStore`).
+    pub fn new(plan: PathBuf, scene: PathBuf) -> BuildLayout {
+        BuildLayout { plan, scene, seen: None, stored: None }
     }
 
-    /// Lays `world` out from the stored build's scene if that is not the scene on the table
-    /// and nothing is held; what was laid out, if anything. The file is read again only when
-    /// it changed; one that does not read is logged and leaves the world alone.
+    /// Lays `world` out from the stored build's scene if that build is not the one on the
+    /// table and nothing is held; what was laid out, if anything. The files are read again
+    /// only when the plan changed; a pair that does not read, or whose plan is not for the
+    /// scene beside it (mid-write), is logged and leaves the world alone.
     pub fn follow(&mut self, world: &mut World) -> Option<LaidOut> {
-        let meta = std::fs::metadata(&self.path).ok()?;
+        let meta = std::fs::metadata(&self.plan).ok()?;
         let stamp = (meta.modified().ok()?, meta.len());
         if self.seen != Some(stamp) {
             self.seen = Some(stamp);
-            self.stored = match std::fs::read_to_string(&self.path).map(|t| Scene::from_json_str(&t)) {
-                Ok(Ok(scene)) => Some(scene),
-                Ok(Err(e)) => {
-                    tracing::error!("{}: {e}; the table stays as it is", self.path.display());
+            self.stored = match (read(&self.plan, Plan::from_json_str), read(&self.scene, Scene::from_json_str)) {
+                (Ok(plan), Ok(scene)) if plan.scene_id == Some(scene.id()) => Some((plan.id(), scene)),
+                (Ok(_), Ok(_)) => {
+                    tracing::warn!(
+                        "{}: not for the scene beside it (yet); the table stays as it is",
+                        self.plan.display()
+                    );
+                    self.seen = None;
                     None
                 }
-                Err(e) => {
-                    tracing::error!("{}: {e}; the table stays as it is", self.path.display());
+                (Err(e), _) | (_, Err(e)) => {
+                    tracing::error!("{e}; the table stays as it is");
                     None
                 }
             };
         }
-        let scene = self.stored.as_ref()?;
-        let id = scene.id();
-        if world.scene == Some(id) || world.held().is_some() {
+        let (build, scene) = self.stored.as_ref()?;
+        if world.build == Some(*build) || world.held().is_some() {
             return None;
         }
         let arm = world.arm;
-        *world = World { arm, ..World::laid_out(scene) };
-        Some(LaidOut { scene: id, name: scene.name.clone(), primitives: world.prims.len() })
+        *world = World { arm, build: Some(*build), ..World::laid_out(scene) };
+        Some(LaidOut { build: *build, scene: scene.id(), name: scene.name.clone(), primitives: world.prims.len() })
     }
+}
+
+/// A file parsed by `parse`, or why not, naming the file.
+fn read<T, E: std::fmt::Display>(path: &Path, parse: impl Fn(&str) -> Result<T, E>) -> Result<T, String> {
+    let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    parse(&text).map_err(|e| format!("{}: {e}", path.display()))
 }

@@ -31,8 +31,8 @@ pub struct BuildReport {
     pub steps: Vec<BuiltStep>,
     /// From the plan's frame to the world (`[build_area]`'s offset).
     pub offset: Vector3<f64>,
-    /// The world holds the layout of the plan's scene.
-    pub same_scene: bool,
+    /// The world was laid out for this plan's build.
+    pub same_build: bool,
 }
 
 impl BuildReport {
@@ -54,7 +54,7 @@ impl BuildReport {
                 }
             })
             .collect();
-        BuildReport { steps, offset, same_scene: world.scene.is_some() && world.scene == plan.scene_id }
+        BuildReport { steps, offset, same_build: world.build == Some(plan.id()) }
     }
 
     /// The largest distance of a primitive from its planned place (m); `None` if some
@@ -73,11 +73,11 @@ impl BuildReport {
     }
 
     /// What keeps this from being the plan built exactly once: primitives not placed,
-    /// picked other than once, or a world of another scene. Empty when none.
+    /// picked other than once, or a world laid out for another build. Empty when none.
     pub fn faults(&self) -> Vec<String> {
         let mut faults = Vec::new();
-        if !self.same_scene {
-            faults.push("the simulated world holds another scene's primitives".to_string());
+        if !self.same_build {
+            faults.push("the simulated world was laid out for another build".to_string());
         }
         for s in &self.steps {
             match s.at {

@@ -16,6 +16,18 @@ pub enum HandEvent {
     Dropped(Name),
 }
 
+impl HandEvent {
+    /// Logs it, as both simulated robot sides do: a drop or an empty grasp is a warning.
+    pub fn log(&self) {
+        match self {
+            HandEvent::Grasped(id) => tracing::info!("grasped `{id}`"),
+            HandEvent::Placed(id) => tracing::info!("placed `{id}`"),
+            HandEvent::Dropped(id) => tracing::warn!("`{id}` released with nothing under its centre of mass: dropped"),
+            HandEvent::ClosedOnNothing => tracing::warn!("the gripper closed on nothing"),
+        }
+    }
+}
+
 #[derive(Clone, Debug, PartialEq)]
 pub struct Hand {
     /// From the flange to the point between the fingertips, along the flange's z (m).

@@ -13,11 +13,7 @@ pub mod hand;
 pub mod world;
 
 pub use build_layout::BuildLayout;
+pub use build_layout::LaidOut;
 pub use build_report::{BuildReport, BuiltStep};
 pub use hand::{Hand, HandEvent};
 pub use world::{ArmState, Released, SimPrimitive, Where, World};
-
-/// The world file's name in `var/<prefix>/state/`.
-pub const WORLD_FILE: &str = "mock-world.json";
-/// The scene of the build motion has stored, in `var/<prefix>/state/` (motion's `BuildStore`).
-pub const BUILD_SCENE_FILE: &str = "build-scene.json";

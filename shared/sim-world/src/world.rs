@@ -87,6 +87,8 @@ impl SimPrimitive {
 pub struct World {
     /// The scene whose layout was put on the table (`None`: nothing laid out yet).
     pub scene: Option<ContentId>,
+    /// The plan whose build it was laid out for.
+    pub build: Option<ContentId>,
     pub prims: Vec<SimPrimitive>,
     pub table_z: f64,
     /// Where the arm and the fingers were when the world was saved: a restarted mock starts
@@ -198,8 +200,15 @@ impl World {
             })
             .collect();
         let arm = self.arm.map(|a| json!({"q": a.q, "gripper_width_m": a.gripper_width_m}));
-        let scene = self.scene.map(|s| s.to_string());
-        json!({"format": "copycell-mock-world/1", "scene": scene, "table_z": self.table_z, "primitives": prims, "arm": arm})
+        let id = |c: Option<ContentId>| c.map(|c| c.to_string());
+        json!({
+            "format": "copycell-mock-world/1",
+            "scene": id(self.scene),
+            "build": id(self.build),
+            "table_z": self.table_z,
+            "primitives": prims,
+            "arm": arm
+        })
     }
 
     pub fn save(&self, path: &Path) -> std::io::Result<()> {
@@ -213,10 +222,11 @@ impl World {
         let parsed = (|| -> Result<World, String> {
             let v: serde_json::Value = serde_json::from_str(&text).map_err(|e| e.to_string())?;
             let table_z = v["table_z"].as_f64().ok_or("no table_z")?;
-            let scene = match &v["scene"] {
-                serde_json::Value::Null => None,
-                s => Some(s.as_str().and_then(ContentId::parse).ok_or("scene is not a 16-hex-digit id")?),
+            let id = |field: &str| match &v[field] {
+                serde_json::Value::Null => Ok(None),
+                s => s.as_str().and_then(ContentId::parse).map(Some).ok_or(format!("{field} is not a 16-hex-digit id")),
             };
+            let (scene, build) = (id("scene")?, id("build")?);
             let mut prims = Vec::new();
             for (k, p) in v["primitives"].as_array().ok_or("no primitives")?.iter().enumerate() {
                 let field = |name: &str| p[name].as_str().ok_or(format!("primitives[{k}].{name} missing"));
@@ -252,7 +262,7 @@ impl World {
                     Some(ArmState { q, gripper_width_m })
                 }
             };
-            Ok(World { scene, prims, table_z, arm })
+            Ok(World { scene, build, prims, table_z, arm })
         })();
         match parsed {
             Ok(w) => Some(w),
