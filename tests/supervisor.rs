@@ -137,7 +137,7 @@ fn summary_holds(text: &str, what: &str) {
         .and_then(|v| v.parse().ok())
         .unwrap_or_else(|| panic!("{what}: no final error in {text}"));
     assert!(max_mm < 2.0, "{what}: the built structure is {max_mm} mm from the plan");
-    assert!(text.contains("first robot command +") && text.contains("reached the robot side"), "{what}: {text}");
+    assert!(text.contains("first robot command +") && text.contains("since the robot side started"), "{what}: {text}");
 }
 
 #[test]
