@@ -664,6 +664,8 @@ impl Executive {
             Ok(motions) => {
                 let count: usize = motions.steps.iter().map(|s| s.motions.len()).sum::<usize>() + 1;
                 tracing::info!("plan {plan_id}: {count} motions planned, from {from}");
+                // The planners' trees and candidate paths are gone: the process shrinks back.
+                copycell_process::memory::release_free_memory();
                 if let Some(b) = &mut self.build {
                     b.queue = Some(queue_of(motions));
                 }

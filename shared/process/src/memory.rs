@@ -1,5 +1,5 @@
-//! Memory a long-running process freed after a burst (the planner's search of a large scene)
-//! is handed back to the operating system, so that the
+//! Memory a long-running process freed after a burst (the planner's search of a large scene,
+//! motion's planning of a long build) is handed back to the operating system, so that the
 //! cell's resident memory follows what it holds, not the largest scene it ever met. glibc keeps
 //! freed memory in its arenas (one per thread that allocated) until asked to trim them.
 
