@@ -282,7 +282,8 @@ impl BuildSummary {
                 lines.push(format!("  built: {}", b.report));
                 lines.push(match &b.standing {
                     Standing::Stands => {
-                        "  stands: yes (the exact static check on the built poses, no primitive dropped)".to_string()
+                        "  stands: yes (every primitive placed, and the exact static check at the built positions)"
+                            .to_string()
                     }
                     Standing::Falls(why) => format!("  stands: NO: {why}"),
                     Standing::NotJudged(why) => format!("  stands: not judged: {why}"),
