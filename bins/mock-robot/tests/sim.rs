@@ -7,7 +7,7 @@ use copycell_kinematics::{Arm, Joints};
 use copycell_mock_robot::sim::{Event, Faults, Settings, Sim};
 use copycell_model::{CommandId, CommandKind, CommandState, JointPath, PathLimits, RobotCommand, SafetyMode};
 use copycell_planner::suite;
-use copycell_sim_world::{HandEvent, SimPrimitive, Where, World};
+use copycell_sim_world::{HandEvent, SimPrimitive, Where, World, WorldError};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 
 use std::f64::consts::FRAC_PI_2;
@@ -171,8 +171,15 @@ proptest::proptest! {
         let world = World::laid_out(&a.synth.scene);
         let text = serde_json::to_string(&world.to_json()).unwrap();
         std::fs::write(&path, &text.as_bytes()[..cut.min(text.len())]).unwrap();
-        let _ = World::load(&path);
+        let read = World::read(&path);
         let _ = std::fs::remove_file(&path);
+        if cut >= text.len() {
+            let back = read.unwrap();
+            proptest::prop_assert_eq!((back.scene, back.prims.len()), (world.scene, world.prims.len()));
+        } else {
+            // Cut short, it is refused, naming the file.
+            proptest::prop_assert!(matches!(&read, Err(WorldError::Invalid { .. })), "{:?}", read.map(|w| w.prims.len()));
+        }
     }
 }
 

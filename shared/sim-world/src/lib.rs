@@ -16,4 +16,4 @@ pub use build_layout::BuildLayout;
 pub use build_layout::LaidOut;
 pub use build_report::{BuildReport, BuiltStep};
 pub use hand::{Hand, HandEvent};
-pub use world::{ArmState, Released, SimPrimitive, Where, World};
+pub use world::{ArmState, Released, SimPrimitive, Where, World, WorldError};

@@ -216,9 +216,22 @@ impl World {
         write_atomic(path, text.as_bytes())
     }
 
-    /// Reads a world written by [`World::save`]; `None` (logged) if it does not read back.
+    /// Reads a world written by [`World::save`]; `None` if there is none, or (logged) if it
+    /// does not read back: the caller starts afresh.
     pub fn load(path: &Path) -> Option<World> {
-        let text = std::fs::read_to_string(path).ok()?;
+        match World::read(path) {
+            Ok(w) => Some(w),
+            Err(WorldError::Io { source, .. }) if source.kind() == std::io::ErrorKind::NotFound => None,
+            Err(e) => {
+                tracing::error!("{e}; starting from the layout");
+                None
+            }
+        }
+    }
+
+    /// Reads a world written by [`World::save`], or says why it cannot.
+    pub fn read(path: &Path) -> Result<World, WorldError> {
+        let text = std::fs::read_to_string(path).map_err(|source| WorldError::Io { path: path.into(), source })?;
         let parsed = (|| -> Result<World, String> {
             let v: serde_json::Value = serde_json::from_str(&text).map_err(|e| e.to_string())?;
             let table_z = v["table_z"].as_f64().ok_or("no table_z")?;
@@ -264,12 +277,15 @@ impl World {
             };
             Ok(World { scene, build, prims, table_z, arm })
         })();
-        match parsed {
-            Ok(w) => Some(w),
-            Err(e) => {
-                tracing::error!("{}: {e}; starting from the layout", path.display());
-                None
-            }
-        }
+        parsed.map_err(|reason| WorldError::Invalid { path: path.into(), reason })
     }
+}
+
+/// Why a world file does not read back.
+#[derive(Debug, thiserror::Error)]
+pub enum WorldError {
+    #[error("{}: {source}", path.display())]
+    Io { path: std::path::PathBuf, source: std::io::Error },
+    #[error("{}: {reason}", path.display())]
+    Invalid { path: std::path::PathBuf, reason: String },
 }
