@@ -14,9 +14,10 @@ use std::process::{Child, Stdio};
 use std::time::{Duration, Instant};
 
 use cell_harness::{TestCell, is_alive, wait_for};
+use copycell_config::BuildStore;
 use copycell_messages::SupervisorMsg;
+use copycell_model::ProcessStatus;
 use copycell_model::execution::Phase;
-use copycell_model::{Plan, ProcessStatus};
 use copycell_planner::suite;
 use copycell_sim_world::{BuildReport, World};
 use copycell_transport::Subscriber;
@@ -111,7 +112,7 @@ fn finish(mut sup: Child, log: &Path) -> (i32, String) {
 /// The invariants of a finished build.
 fn check_build(cell: &TestCell, what: &str) {
     let state = cell.config.state_dir();
-    let plan = Plan::from_json_str(&std::fs::read_to_string(cell.config.build_plan_file()).unwrap()).unwrap();
+    let (plan, _) = BuildStore::new(&state).read().unwrap();
     let id = plan.id().to_string();
     let world = World::load(&cell.config.mock_world_file()).unwrap();
     let report = BuildReport::compare(&plan, &world, cell.config.build_area.offset());

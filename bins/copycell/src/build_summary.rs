@@ -9,12 +9,12 @@
 //! `ur-sim`) the built structure is its world file (`state/mock-world.json`), if that was laid
 //! out for this build; a real robot's is not observed, and the summary says so.
 
-use std::collections::{HashMap, VecDeque};
+use std::collections::VecDeque;
 use std::fmt::{self, Write};
 use std::path::{Path, PathBuf};
 
 use copycell_config::durable::write_atomic;
-use copycell_config::{Backend, CellConfig};
+use copycell_config::{Backend, BuildStore, BuildStoreError, CellConfig};
 use copycell_messages::CommandDelivery;
 use copycell_model::{ContentId, Plan, Scene};
 use copycell_planner::{Settings, render, verify};
@@ -23,87 +23,87 @@ use nalgebra::Vector3;
 
 #[derive(Debug, thiserror::Error)]
 pub enum SummaryError {
-    #[error("{path}: {reason}")]
-    File { path: PathBuf, reason: String },
-    #[error("{path}: holds plan {found}, not {wanted}")]
+    #[error(transparent)]
+    Stored(#[from] BuildStoreError),
+    #[error("{}: holds plan {found}, not {wanted}", path.display())]
     OtherPlan { path: PathBuf, found: ContentId, wanted: ContentId },
-    #[error("{path}: plan {plan} is not for the scene beside it")]
-    OtherScene { path: PathBuf, plan: ContentId },
+    #[error("{}: {source}", path.display())]
+    Picture { path: PathBuf, source: std::io::Error },
 }
 
-/// The newest scenes and plans seen on the channels (a few of each), by id.
+/// The newest scenes and plans seen on the channels (a few of each), by id, with when each
+/// stage of the pipeline first published them (`CLOCK_MONOTONIC` ns, the header stamps).
 #[derive(Clone, Debug, Default)]
 pub struct Recent {
-    scenes: VecDeque<Scene>,
-    plans: VecDeque<(ContentId, Plan)>,
+    /// The scene `copycell up --scene` queued itself, and when.
+    queued: Option<(ContentId, u64)>,
+    scenes: VecDeque<(Scene, u64)>,
+    plans: VecDeque<SeenPlan>,
+}
+
+#[derive(Clone, Debug)]
+struct SeenPlan {
+    id: ContentId,
+    plan: Plan,
+    stamp_ns: u64,
+    /// Motion's first report of a command sent for it (sent right after the command).
+    first_command_ns: Option<u64>,
 }
 
 /// How many scenes and plans [`Recent`] keeps.
 const RECENT: usize = 8;
 
+/// Keeps `entry` at the back of `list`, at most [`RECENT`] long.
+fn keep<T>(list: &mut VecDeque<T>, entry: T) {
+    list.push_back(entry);
+    if list.len() > RECENT {
+        list.pop_front();
+    }
+}
+
 impl Recent {
-    pub fn scene(&mut self, scene: Scene) {
-        let id = scene.id();
-        self.scenes.retain(|s| s.id() != id);
-        self.scenes.push_back(scene);
-        if self.scenes.len() > RECENT {
-            self.scenes.pop_front();
-        }
-    }
-
-    pub fn plan(&mut self, id: ContentId, plan: Plan) {
-        self.plans.retain(|(p, _)| *p != id);
-        self.plans.push_back((id, plan));
-        if self.plans.len() > RECENT {
-            self.plans.pop_front();
-        }
-    }
-
-    /// Plan `id` and the scene it was made for, if both were seen.
-    pub fn build(&self, id: ContentId) -> Option<(Plan, Scene)> {
-        let (_, plan) = self.plans.iter().find(|(p, _)| *p == id)?;
-        let scene = self.scenes.iter().find(|s| Some(s.id()) == plan.scene_id)?;
-        Some((plan.clone(), scene.clone()))
-    }
-}
-
-/// When each stage of the pipeline first published (`CLOCK_MONOTONIC`, ns), from the
-/// channels' header stamps.
-#[derive(Clone, Debug, Default)]
-pub struct Timeline {
-    /// Scenes queued by `copycell up --scene` itself.
-    queued: HashMap<ContentId, u64>,
-    scenes: HashMap<ContentId, u64>,
-    plans: HashMap<ContentId, (Option<ContentId>, u64)>,
-    /// Motion's first report of a command sent for the plan (sent right after it).
-    first_command: HashMap<ContentId, u64>,
-}
-
-impl Timeline {
     pub fn queued(&mut self, scene: ContentId, at_ns: u64) {
-        self.queued.entry(scene).or_insert(at_ns);
+        self.queued = Some((scene, at_ns));
     }
 
-    pub fn scene(&mut self, scene: ContentId, stamp_ns: u64) {
-        self.scenes.entry(scene).or_insert(stamp_ns);
+    /// A scene on `cell/scene`; one seen already keeps its first stamp.
+    pub fn scene(&mut self, scene: Scene, stamp_ns: u64) {
+        let id = scene.id();
+        if !self.scenes.iter().any(|(s, _)| s.id() == id) {
+            keep(&mut self.scenes, (scene, stamp_ns));
+        }
     }
 
-    pub fn plan(&mut self, plan: ContentId, scene: Option<ContentId>, stamp_ns: u64) {
-        self.plans.entry(plan).or_insert((scene, stamp_ns));
+    /// A plan on `cell/plan`; one seen already keeps its first stamp.
+    pub fn plan(&mut self, id: ContentId, plan: Plan, stamp_ns: u64) {
+        if !self.plans.iter().any(|p| p.id == id) {
+            keep(&mut self.plans, SeenPlan { id, plan, stamp_ns, first_command_ns: None });
+        }
     }
 
     /// A command started for `plan` (motion's `Started` report).
     pub fn command_started(&mut self, plan: ContentId, stamp_ns: u64) {
-        self.first_command.entry(plan).or_insert(stamp_ns);
+        if let Some(p) = self.plans.iter_mut().find(|p| p.id == plan) {
+            p.first_command_ns.get_or_insert(stamp_ns);
+        }
     }
 
-    /// The pipeline's latency for `plan`, where the stamps are known.
-    pub fn latency(&self, plan: ContentId) -> Option<Latency> {
-        let &(scene, plan_ns) = self.plans.get(&plan)?;
-        let scene = scene?;
-        let scene_ns = *self.scenes.get(&scene)?;
-        let first_command_ns = *self.first_command.get(&plan)?;
-        Some(Latency { queued_ns: self.queued.get(&scene).copied(), scene_ns, plan_ns, first_command_ns })
+    fn seen(&self, id: ContentId) -> Option<(&SeenPlan, &(Scene, u64))> {
+        let plan = self.plans.iter().find(|p| p.id == id)?;
+        let scene = self.scenes.iter().find(|(s, _)| Some(s.id()) == plan.plan.scene_id)?;
+        Some((plan, scene))
+    }
+
+    /// Plan `id` and the scene it was made for, if both were seen.
+    pub fn build(&self, id: ContentId) -> Option<(Plan, Scene)> {
+        self.seen(id).map(|(p, (s, _))| (p.plan.clone(), s.clone()))
+    }
+
+    /// The pipeline's latency for plan `id`, where the stamps are known.
+    pub fn latency(&self, id: ContentId) -> Option<Latency> {
+        let (p, (scene, scene_ns)) = self.seen(id)?;
+        let queued_ns = self.queued.filter(|(q, _)| *q == scene.id()).map(|(_, at)| at);
+        Some(Latency { queued_ns, scene_ns: *scene_ns, plan_ns: p.stamp_ns, first_command_ns: p.first_command_ns? })
     }
 }
 
@@ -168,24 +168,12 @@ pub struct BuildSummary {
     pub picture: Option<PathBuf>,
 }
 
-fn read(path: &Path) -> Result<String, SummaryError> {
-    std::fs::read_to_string(path).map_err(|e| SummaryError::File { path: path.into(), reason: e.to_string() })
-}
-
-/// The stored build of `plan_id`: its plan and scene, if the files hold that plan and the
-/// scene it was made for.
+/// The stored build of `plan_id`: its plan and scene, if the store holds that plan.
 pub fn stored_build(config: &CellConfig, plan_id: ContentId) -> Result<(Plan, Scene), SummaryError> {
-    let plan_path = config.build_plan_file();
-    let plan = Plan::from_json_str(&read(&plan_path)?)
-        .map_err(|e| SummaryError::File { path: plan_path.clone(), reason: e.to_string() })?;
+    let store = BuildStore::new(&config.state_dir());
+    let (plan, scene) = store.read()?;
     if plan.id() != plan_id {
-        return Err(SummaryError::OtherPlan { path: plan_path, found: plan.id(), wanted: plan_id });
-    }
-    let scene_path = config.build_scene_file();
-    let scene = Scene::from_json_str(&read(&scene_path)?)
-        .map_err(|e| SummaryError::File { path: scene_path.clone(), reason: e.to_string() })?;
-    if plan.scene_id != Some(scene.id()) {
-        return Err(SummaryError::OtherScene { path: scene_path, plan: plan_id });
+        return Err(SummaryError::OtherPlan { path: store.plan_file().into(), found: plan.id(), wanted: plan_id });
     }
     Ok((plan, scene))
 }
@@ -225,7 +213,6 @@ pub fn summarise(
     config: &CellConfig,
     plan_id: ContentId,
     recent: &Recent,
-    timeline: &Timeline,
     delivery: Option<CommandDelivery>,
 ) -> Result<BuildSummary, SummaryError> {
     let (plan, scene) = match recent.build(plan_id) {
@@ -237,10 +224,10 @@ pub fn summarise(
         .flatten()
         .map(|world| built(&scene, &plan, &world, config.build_area.offset(), &Settings::from_config(config)));
     let mut summary = BuildSummary::new(plan_id, &scene, plan, built);
-    summary.latency = timeline.latency(plan_id);
+    summary.latency = recent.latency(plan_id);
     summary.delivery = delivery;
     let dir = config.builds_dir();
-    summary.write_picture(&scene, &dir).map_err(|e| SummaryError::File { path: dir, reason: e.to_string() })?;
+    summary.write_picture(&scene, &dir).map_err(|source| SummaryError::Picture { path: dir, source })?;
     Ok(summary)
 }
 
@@ -379,17 +366,22 @@ mod tests {
     use super::*;
 
     #[test]
-    fn the_timeline_follows_one_plan_and_keeps_first_stamps() {
-        let (scene, plan) = (ContentId(7), ContentId(9));
-        let mut t = Timeline::default();
-        assert_eq!(t.latency(plan), None);
-        t.queued(scene, 1_000_000);
-        t.scene(scene, 301_000_000);
-        t.scene(scene, 999_000_000);
-        t.plan(plan, Some(scene), 321_000_000);
-        t.command_started(plan, 400_000_000);
-        t.command_started(plan, 900_000_000);
-        let l = t.latency(plan).unwrap();
+    fn recent_builds_keep_their_first_stamps_and_only_a_few_are_kept() {
+        let a = copycell_planner::suite::paper_structures().swap_remove(0);
+        let scene = a.synth.scene;
+        let (plan, _) = copycell_planner::solve(&scene, &Settings::default(), &mut || false).unwrap();
+        let id = plan.id();
+        let mut t = Recent::default();
+        assert_eq!(t.latency(id), None);
+        t.queued(scene.id(), 1_000_000);
+        t.scene(scene.clone(), 301_000_000);
+        t.scene(scene.clone(), 999_000_000);
+        t.plan(id, plan.clone(), 321_000_000);
+        assert_eq!(t.latency(id), None, "no command yet");
+        t.command_started(id, 400_000_000);
+        t.command_started(id, 900_000_000);
+        assert_eq!(t.build(id), Some((plan.clone(), scene.clone())));
+        let l = t.latency(id).unwrap();
         assert_eq!(
             (l.queued_ns, l.scene_ns, l.plan_ns, l.first_command_ns),
             (Some(1_000_000), 301_000_000, 321_000_000, 400_000_000)
@@ -401,6 +393,11 @@ mod tests {
                 && text.contains("399 ms in all"),
             "{text}"
         );
+        // Only the newest few plans are kept: a long-running cell does not grow.
+        for k in 0..RECENT as u64 {
+            t.plan(ContentId(1000 + k), plan.clone(), 0);
+        }
+        assert_eq!((t.build(id), t.latency(id)), (None, None));
     }
 
     #[test]

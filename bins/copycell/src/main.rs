@@ -12,7 +12,7 @@ use copycell_config::{CellConfig, Overrides};
 use copycell_messages::{ExecutionMsg, Message, PlanMsg, RobotStateMsg, SceneMsg, SupervisorMsg, monotonic_ns};
 use copycell_model::{ContentId, ControlCommand, Outcome};
 use copycell_process::{default_config_path, exit, init_logging};
-use copycell_supervisor::build_summary::{self, Recent, Timeline};
+use copycell_supervisor::build_summary::{self, Recent};
 use copycell_supervisor::once::{Finish, LastStage, OnceWatch};
 use copycell_supervisor::operator;
 use copycell_supervisor::process_spec::{binary_dir, cell_processes, runnable};
@@ -254,17 +254,11 @@ fn up(args: UpArgs) -> ExitCode {
         OnceWatch::new(p.id, last_stage, rejected, Instant::now() + Duration::from_secs(args.once_timeout_s))
     });
 
-    let mut timeline = Timeline::default();
+    let mut recent = Recent::default();
     if let Some(p) = &prepared {
-        timeline.queued(p.id, queued_ns);
+        recent.queued(p.id, queued_ns);
     }
-    let finish = supervise(
-        &mut sup,
-        &ice,
-        &stop,
-        once,
-        Summaries { config: &config, timeline: timeline.into(), recent: Default::default() },
-    );
+    let finish = supervise(&mut sup, &ice, &stop, once, Summaries { config: &config, recent: recent.into() });
     say("stopping the cell");
     sup.stop_all(
         Duration::from_millis(config.restart.stop_grace_ms),
@@ -375,7 +369,6 @@ struct Pipeline<'a> {
 /// What the build summaries need.
 struct Summaries<'a> {
     config: &'a CellConfig,
-    timeline: std::cell::RefCell<Timeline>,
     recent: std::cell::RefCell<Recent>,
 }
 
@@ -383,7 +376,7 @@ impl Summaries<'_> {
     /// Prints the summary of the build of `plan_id`, which just ended, and writes its picture.
     fn print(&self, plan_id: ContentId, states: &Subscriber<RobotStateMsg>) {
         let delivery = states.latest().ok().flatten().map(|m| m.command_delivery);
-        match build_summary::summarise(self.config, plan_id, &self.recent.borrow(), &self.timeline.borrow(), delivery) {
+        match build_summary::summarise(self.config, plan_id, &self.recent.borrow(), delivery) {
             Ok(summary) => summary.lines().iter().for_each(|l| say(l)),
             Err(e) => say(&format!("no build summary: {e}")),
         }
@@ -394,12 +387,11 @@ impl Pipeline<'_> {
     fn follow(&self, once: &mut Option<OnceWatch>) -> Result<Option<Finish>, TransportError> {
         while let Some(m) = self.scenes.receive()? {
             let id = m.scene_id();
-            self.summaries.timeline.borrow_mut().scene(id, m.header().stamp_ns);
             if self.seen_scene.replace(Some(id)) == Some(id) {
                 continue;
             }
             let Ok(s) = m.to_domain() else { continue };
-            self.summaries.recent.borrow_mut().scene(s.clone());
+            self.summaries.recent.borrow_mut().scene(s.clone(), m.header().stamp_ns);
             say(&format!(
                 "scene `{}` ({id}) on cell/scene: {} layout primitives, {} detections",
                 s.name,
@@ -412,8 +404,7 @@ impl Pipeline<'_> {
         }
         while let Some(m) = self.plans.receive()? {
             let Ok(plan) = m.to_domain() else { continue };
-            self.summaries.timeline.borrow_mut().plan(m.plan_id(), plan.scene_id, m.header().stamp_ns);
-            self.summaries.recent.borrow_mut().plan(m.plan_id(), plan.clone());
+            self.summaries.recent.borrow_mut().plan(m.plan_id(), plan.clone(), m.header().stamp_ns);
             say(&format!(
                 "plan {} for scene {}: {:?}, {} steps, {} rollouts, {:.1} ms",
                 m.plan_id(),
@@ -430,9 +421,7 @@ impl Pipeline<'_> {
         while let Some(m) = self.executions.receive()? {
             let Ok(e) = m.to_domain() else { continue };
             match e.outcome {
-                Outcome::Started => {
-                    self.summaries.timeline.borrow_mut().command_started(e.plan_id, m.header().stamp_ns)
-                }
+                Outcome::Started => self.summaries.recent.borrow_mut().command_started(e.plan_id, m.header().stamp_ns),
                 Outcome::BuildDone => {
                     say(&e.to_string());
                     self.summaries.print(e.plan_id, &self.states);

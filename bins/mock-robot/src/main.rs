@@ -8,7 +8,7 @@ use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
 use clap::{Parser, Subcommand};
-use copycell_config::CellConfig;
+use copycell_config::{BuildStore, CellConfig};
 use copycell_kinematics::{Arm, Joints};
 use copycell_messages::{CommandDelivery, Message, RobotCommandMsg, RobotStateMsg};
 use copycell_mock_robot::sim::{Event, Faults, Settings, Sim};
@@ -79,7 +79,7 @@ fn main() -> ExitCode {
         }
     };
     let world_file = config.mock_world_file();
-    let layout = BuildLayout::new(config.build_plan_file(), config.build_scene_file());
+    let layout = BuildLayout::new(BuildStore::new(&config.state_dir()));
     let world = World::load(&world_file).unwrap_or_default();
     let mut sim = Sim::new(
         Arm::of(config.robot.model),

@@ -9,7 +9,8 @@
 
 use std::path::{Path, PathBuf};
 
-use copycell_config::state_files::{BUILD_PLAN, BUILD_SCENE, MOCK_WORLD};
+use copycell_config::BuildStore;
+use copycell_config::state_files::MOCK_WORLD;
 use copycell_kinematics::Joints;
 use copycell_sim_world::{BuildLayout, Hand, HandEvent, Where, World};
 
@@ -43,7 +44,7 @@ impl Workcell {
         Workcell {
             world,
             hand: Hand::new(tcp_offset_m),
-            layout: BuildLayout::new(state_dir.join(BUILD_PLAN), state_dir.join(BUILD_SCENE)),
+            layout: BuildLayout::new(BuildStore::new(state_dir)),
             world_file,
             sensed: false,
             unsaved: false,

@@ -19,11 +19,9 @@
 //! - A plan arriving during a build waits until the build ends (done or cancelled).
 
 use std::collections::VecDeque;
-use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
 use copycell_config::MotionSection;
-use copycell_config::durable::write_atomic;
 use copycell_model::execution::{Execution, Outcome, Phase};
 use copycell_model::{
     CommandId, CommandKind, CommandState, ContentId, ControlCommand, ControlOutcome, Plan, PlanStatus, RobotCommand,
@@ -67,44 +65,7 @@ pub struct Outbox {
 
 /// The plan and scene of the build in progress, kept in `var/<prefix>/state/` so that a
 /// cell started again resumes it.
-pub struct BuildStore {
-    plan: PathBuf,
-    scene: PathBuf,
-}
-
-impl BuildStore {
-    pub fn new(state_dir: &std::path::Path) -> BuildStore {
-        use copycell_config::state_files::{BUILD_PLAN, BUILD_SCENE};
-        BuildStore { plan: state_dir.join(BUILD_PLAN), scene: state_dir.join(BUILD_SCENE) }
-    }
-
-    fn save(&self, plan: &Plan, scene: &Scene) -> std::io::Result<()> {
-        // The scene first: a plan file is only ever beside its scene.
-        write_atomic(&self.scene, (scene.to_json_string() + "\n").as_bytes())?;
-        write_atomic(&self.plan, (plan.to_json_string() + "\n").as_bytes())
-    }
-
-    /// The stored build, if there is one that reads back whole.
-    pub fn load(&self) -> Option<(Plan, Scene)> {
-        let plan = std::fs::read_to_string(&self.plan).ok()?;
-        let scene = std::fs::read_to_string(&self.scene).ok()?;
-        match (Plan::from_json_str(&plan), Scene::from_json_str(&scene)) {
-            (Ok(p), Ok(s)) if p.scene_id == Some(s.id()) => Some((p, s)),
-            (Ok(_), Ok(_)) => {
-                tracing::error!("{}: its plan is not for the scene beside it; ignoring both", self.plan.display());
-                None
-            }
-            (Err(e), _) => {
-                tracing::error!("{}: {e}", self.plan.display());
-                None
-            }
-            (_, Err(e)) => {
-                tracing::error!("{}: {e}", self.scene.display());
-                None
-            }
-        }
-    }
-}
+pub use copycell_config::BuildStore;
 
 /// Why the build is not moving.
 #[derive(Clone, Debug, PartialEq)]
@@ -197,7 +158,15 @@ impl Executive {
             in_flight: None,
             next_id: first_id.max(1),
         };
-        if let Some((plan, scene)) = exec.store.load() {
+        let stored = match exec.store.read() {
+            Ok(b) => Some(b),
+            Err(e) if e.is_missing() => None,
+            Err(e) => {
+                tracing::error!("{e}; no build to resume");
+                None
+            }
+        };
+        if let Some((plan, scene)) = stored {
             let id = plan.id();
             let progress = exec.journal.progress(id);
             if progress.ended.is_none() {

@@ -778,14 +778,6 @@ impl CellConfig {
     pub fn log_dir(&self) -> PathBuf {
         self.instance_dir().join("log")
     }
-    /// The plan of the build in progress (or the last one), as motion stored it.
-    pub fn build_plan_file(&self) -> PathBuf {
-        self.state_dir().join(state_files::BUILD_PLAN)
-    }
-    /// The scene of that build, stored beside it.
-    pub fn build_scene_file(&self) -> PathBuf {
-        self.state_dir().join(state_files::BUILD_SCENE)
-    }
     /// The simulated robot side's world (mock-robot's, or mock-ur's with `--primitives`).
     pub fn mock_world_file(&self) -> PathBuf {
         self.state_dir().join(state_files::MOCK_WORLD)

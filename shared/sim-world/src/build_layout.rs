@@ -6,10 +6,10 @@
 //! its scene. A robot side that restarts mid-build keeps its world file, whose build id
 //! matches, and carries on.
 
-use std::path::{Path, PathBuf};
 use std::time::SystemTime;
 
-use copycell_model::{ContentId, Plan, Scene};
+use copycell_config::{BuildStore, BuildStoreError};
+use copycell_model::{ContentId, Scene};
 
 use crate::world::World;
 
@@ -34,8 +34,7 @@ impl std::fmt::Display for LaidOut {
 
 #[derive(Debug)]
 pub struct BuildLayout {
-    plan: PathBuf,
-    scene: PathBuf,
+    store: BuildStore,
     /// The plan file's modification time and length when last read (it is written last).
     seen: Option<(SystemTime, u64)>,
     /// The build the files held when last read whole: its plan id and scene.
@@ -43,9 +42,9 @@ pub struct BuildLayout {
 }
 
 impl BuildLayout {
-    /// Follows the build stored in `plan` and `scene` (motion's `BuildStore`).
-    pub fn new(plan: PathBuf, scene: PathBuf) -> BuildLayout {
-        BuildLayout { plan, scene, seen: None, stored: None }
+    /// Follows the build stored in `store` (motion's).
+    pub fn new(store: BuildStore) -> BuildLayout {
+        BuildLayout { store, seen: None, stored: None }
     }
 
     /// Lays `world` out from the stored build's scene if that build is not the one on the
@@ -53,22 +52,18 @@ impl BuildLayout {
     /// only when the plan changed; a pair that does not read, or whose plan is not for the
     /// scene beside it (mid-write), is logged and leaves the world alone.
     pub fn follow(&mut self, world: &mut World) -> Option<LaidOut> {
-        let meta = std::fs::metadata(&self.plan).ok()?;
+        let meta = std::fs::metadata(self.store.plan_file()).ok()?;
         let stamp = (meta.modified().ok()?, meta.len());
         if self.seen != Some(stamp) {
             self.seen = Some(stamp);
-            self.stored = match (read(&self.plan, Plan::from_json_str), read(&self.scene, Scene::from_json_str)) {
-                (Ok(plan), Ok(scene)) if plan.scene_id == Some(scene.id()) => Some((plan.id(), scene)),
-                (Ok(_), Ok(_)) => {
-                    tracing::warn!(
-                        "{}: not for the scene beside it (yet); the table stays as it is",
-                        self.plan.display()
-                    );
-                    self.seen = None;
-                    None
-                }
-                (Err(e), _) | (_, Err(e)) => {
-                    tracing::error!("{e}; the table stays as it is");
+            self.stored = match self.store.read() {
+                Ok((plan, scene)) => Some((plan.id(), scene)),
+                Err(e) => {
+                    if matches!(e, BuildStoreError::Mismatch { .. }) {
+                        // A pair caught mid-write: read again next time.
+                        self.seen = None;
+                    }
+                    tracing::warn!("{e}; the table stays as it is");
                     None
                 }
             };
@@ -81,10 +76,4 @@ impl BuildLayout {
         *world = World { arm, build: Some(*build), ..World::laid_out(scene) };
         Some(LaidOut { build: *build, scene: scene.id(), name: scene.name.clone(), primitives: world.prims.len() })
     }
-}
-
-/// A file parsed by `parse`, or why not, naming the file.
-fn read<T, E: std::fmt::Display>(path: &Path, parse: impl Fn(&str) -> Result<T, E>) -> Result<T, String> {
-    let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
-    parse(&text).map_err(|e| format!("{}: {e}", path.display()))
 }

@@ -4,6 +4,7 @@
 //! table as it is.
 #![allow(clippy::unwrap_used)] // a test that cannot unwrap has failed
 
+use copycell_config::BuildStore;
 use copycell_model::Scene;
 use copycell_planner::suite;
 use copycell_sim_world::{BuildLayout, Where, World};
@@ -17,7 +18,7 @@ fn each_new_build_scene_is_laid_out_once_and_never_under_a_held_primitive() {
     let (a, b) = (structures.remove(0).synth.scene, structures.remove(0).synth.scene);
     let plan = |s: &Scene| copycell_planner::solve(s, &copycell_planner::Settings::default(), &mut || false).unwrap().0;
     let (plan_a, plan_b) = (plan(&a), plan(&b));
-    let mut layout = BuildLayout::new(plan_file.clone(), file.clone());
+    let mut layout = BuildLayout::new(BuildStore::new(&dir));
     let mut world = World::default();
     assert_eq!(layout.follow(&mut world), None, "no stored build yet");
 
@@ -34,7 +35,7 @@ fn each_new_build_scene_is_laid_out_once_and_never_under_a_held_primitive() {
     assert_eq!(world.prims[0].at, Where::Placed);
 
     // A restarted mock (a new follower) with the world it saved carries on too.
-    assert_eq!(BuildLayout::new(plan_file.clone(), file.clone()).follow(&mut world), None);
+    assert_eq!(BuildLayout::new(BuildStore::new(&dir)).follow(&mut world), None);
 
     std::fs::write(&file, b.to_json_string()).unwrap();
     std::fs::write(&plan_file, plan_b.to_json_string()).unwrap();
