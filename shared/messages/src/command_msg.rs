@@ -1,8 +1,10 @@
 //! `cell/robot/command`: one command for the robot side, acked by id.
 
-use bytemuck::Zeroable;
+use bytemuck::{NoUninit, Zeroable};
 use copycell_model::{CommandId, CommandKind, JointPath, JointVector, Knot, RobotCommand};
 use iceoryx2::prelude::ZeroCopySend;
+use schemars::JsonSchema;
+use serde::{Deserialize, Serialize};
 
 use crate::header::Header;
 use crate::{MessageError, check_count, stored_count};
@@ -15,7 +17,7 @@ const KIND_GRIPPER: u32 = 1;
 const KIND_STOP: u32 = 2;
 const KIND_HOLD: u32 = 3;
 
-#[derive(Clone, Copy, Debug, ZeroCopySend, Zeroable)]
+#[derive(Clone, Copy, Debug, ZeroCopySend, Zeroable, Serialize, Deserialize, JsonSchema, NoUninit)]
 #[repr(C)]
 pub struct KnotMsg {
     pub t: f64,
@@ -23,7 +25,7 @@ pub struct KnotMsg {
     pub qd: [f64; 6],
 }
 
-#[derive(Clone, Copy, Debug, ZeroCopySend, Zeroable)]
+#[derive(Clone, Copy, Debug, ZeroCopySend, Zeroable, Serialize, Deserialize, JsonSchema)]
 #[repr(C)]
 #[type_name("copycell::RobotCommandMsg")]
 pub struct RobotCommandMsg {
@@ -34,6 +36,9 @@ pub struct RobotCommandMsg {
     pub knot_count: u32,
     pub gripper_width_m: f64,
     pub gripper_force_n: f64,
+    /// Unused slots (all zero) are left out of the JSON form.
+    #[serde(with = "crate::json::trimmed")]
+    #[schemars(with = "Vec<KnotMsg>")]
     pub knots: [KnotMsg; MAX_KNOTS],
 }
 

@@ -3,12 +3,14 @@
 use bytemuck::Zeroable;
 use copycell_model::{ControlCommand, ControlOutcome, ControlReply};
 use iceoryx2::prelude::ZeroCopySend;
+use schemars::JsonSchema;
+use serde::{Deserialize, Serialize};
 
 use crate::MessageError;
 use crate::fixed_str::FixedStr;
 use crate::header::Header;
 
-#[derive(Clone, Copy, Debug, ZeroCopySend, Zeroable)]
+#[derive(Clone, Copy, Debug, ZeroCopySend, Zeroable, Serialize, Deserialize, JsonSchema)]
 #[repr(C)]
 #[type_name("copycell::ControlRequestMsg")]
 pub struct ControlRequestMsg {
@@ -18,7 +20,7 @@ pub struct ControlRequestMsg {
     pub reserved: u32,
 }
 
-#[derive(Clone, Copy, Debug, ZeroCopySend, Zeroable)]
+#[derive(Clone, Copy, Debug, ZeroCopySend, Zeroable, Serialize, Deserialize, JsonSchema)]
 #[repr(C)]
 #[type_name("copycell::ControlReplyMsg")]
 pub struct ControlReplyMsg {

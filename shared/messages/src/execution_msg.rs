@@ -3,12 +3,14 @@
 use bytemuck::Zeroable;
 use copycell_model::{ContentId, Execution, Outcome, Phase};
 use iceoryx2::prelude::ZeroCopySend;
+use schemars::JsonSchema;
+use serde::{Deserialize, Serialize};
 
 use crate::MessageError;
 use crate::fixed_str::FixedStr;
 use crate::header::Header;
 
-#[derive(Clone, Copy, Debug, ZeroCopySend, Zeroable)]
+#[derive(Clone, Copy, Debug, ZeroCopySend, Zeroable, Serialize, Deserialize, JsonSchema)]
 #[repr(C)]
 #[type_name("copycell::ExecutionMsg")]
 pub struct ExecutionMsg {

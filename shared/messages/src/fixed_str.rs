@@ -80,6 +80,58 @@ impl<const N: usize> FixedStr<N> {
     }
 }
 
+// SAFETY: a `FixedStr` is `#[repr(C)]` around `[u8; N]`: no padding, and any bytes are a
+// valid value (text is checked when it is read).
+unsafe impl<const N: usize> bytemuck::Pod for FixedStr<N> {}
+
+/// The JSON form: the text, or (for bytes that are not UTF-8 text followed by zeros) the
+/// `N` raw bytes, so that reading it back gives the same bytes.
+impl<const N: usize> serde::Serialize for FixedStr<N> {
+    fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        let len = self.bytes.iter().position(|b| *b == 0).unwrap_or(N);
+        match std::str::from_utf8(&self.bytes[..len]) {
+            Ok(text) if self.bytes[len..].iter().all(|b| *b == 0) => serializer.serialize_str(text),
+            _ => self.bytes.as_slice().serialize(serializer),
+        }
+    }
+}
+
+impl<'de, const N: usize> serde::Deserialize<'de> for FixedStr<N> {
+    fn deserialize<D: serde::Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        #[derive(serde::Deserialize)]
+        #[serde(untagged)]
+        enum Form {
+            Text(String),
+            Bytes(Vec<u8>),
+        }
+        let mut s = Self::zeroed();
+        match Form::deserialize(deserializer)? {
+            Form::Text(text) => s.set(&text, || "text".into()).map_err(serde::de::Error::custom)?,
+            Form::Bytes(bytes) if bytes.len() == N => s.bytes.copy_from_slice(&bytes),
+            Form::Bytes(bytes) => {
+                return Err(serde::de::Error::custom(format!("{} raw bytes, not {N}", bytes.len())));
+            }
+        }
+        Ok(s)
+    }
+}
+
+impl<const N: usize> schemars::JsonSchema for FixedStr<N> {
+    fn schema_name() -> std::borrow::Cow<'static, str> {
+        format!("FixedStr{N}").into()
+    }
+
+    fn json_schema(_: &mut schemars::SchemaGenerator) -> schemars::Schema {
+        schemars::json_schema!({
+            "description": format!("up to {N} bytes of UTF-8 text; or, for bytes that are not text, all {N} of them"),
+            "anyOf": [
+                { "type": "string", "maxLength": N },
+                { "type": "array", "items": { "type": "integer", "minimum": 0, "maximum": 255 }, "minItems": N, "maxItems": N }
+            ]
+        })
+    }
+}
+
 impl<const N: usize> core::fmt::Debug for FixedStr<N> {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
         write!(f, "{:?}", self.lossy())

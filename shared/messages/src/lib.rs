@@ -5,6 +5,7 @@
 //! from its domain type in `copycell-model` with [`Message`]-specific `fill`/`to_domain`
 //! functions, and the round trip is exact. A message is always written into zeroed memory
 //! (see [`Message`]), so unused slots are zero and nothing uninitialised crosses processes.
+//! Every message also has a JSON form with a JSON schema ([`json`]), for recordings and tools.
 
 /// Implements [`Message`] for a struct whose first field is `header: Header`.
 macro_rules! message {
@@ -27,6 +28,7 @@ mod control_msg;
 mod execution_msg;
 mod fixed_str;
 mod header;
+pub mod json;
 mod plan_msg;
 mod pose_msg;
 mod scene_msg;
@@ -53,7 +55,7 @@ use iceoryx2::prelude::ZeroCopySend;
 /// # Zeroed memory
 /// `bytemuck::Zeroable` guarantees that all-zero bytes are a valid message; transports
 /// zero a loaned sample before filling it, which keeps large messages off the stack.
-pub trait Message: ZeroCopySend + bytemuck::Zeroable + core::fmt::Debug + 'static {
+pub trait Message: ZeroCopySend + bytemuck::Zeroable + json::Json + core::fmt::Debug + 'static {
     /// The layout and meaning version of this message; readers ignore other versions.
     const SCHEMA_VERSION: u32;
     /// A short name for logs (`scene`, `plan`, …).

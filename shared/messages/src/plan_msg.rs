@@ -1,8 +1,10 @@
 //! `cell/plan`: plan id, scene id, status and the steps of the build.
 
-use bytemuck::Zeroable;
+use bytemuck::{NoUninit, Zeroable};
 use copycell_model::{ContentId, Operator, Plan, PlanStatus, Step, Supports};
 use iceoryx2::prelude::ZeroCopySend;
+use schemars::JsonSchema;
+use serde::{Deserialize, Serialize};
 
 use crate::fixed_str::FixedStr;
 use crate::header::Header;
@@ -13,7 +15,7 @@ use crate::{MessageError, check_count, stored_count};
 pub const MAX_STEPS: usize = 64;
 const NO_DETECTION: i32 = -1;
 
-#[derive(Clone, Copy, Debug, ZeroCopySend, Zeroable)]
+#[derive(Clone, Copy, Debug, ZeroCopySend, Zeroable, Serialize, Deserialize, JsonSchema, NoUninit)]
 #[repr(C)]
 pub struct StepMsg {
     pub object: FixedStr<32>,
@@ -30,7 +32,7 @@ pub struct StepMsg {
     pub place: PoseMsg,
 }
 
-#[derive(Clone, Copy, Debug, ZeroCopySend, Zeroable)]
+#[derive(Clone, Copy, Debug, ZeroCopySend, Zeroable, Serialize, Deserialize, JsonSchema)]
 #[repr(C)]
 #[type_name("copycell::PlanMsg")]
 pub struct PlanMsg {
@@ -48,7 +50,13 @@ pub struct PlanMsg {
     pub seed: u64,
     pub unmatched_count: u32,
     pub reserved: u32,
+    /// Unused slots (all zero) are left out of the JSON form.
+    #[serde(with = "crate::json::trimmed")]
+    #[schemars(with = "Vec<u32>")]
     pub unmatched_detections: [u32; MAX_DETECTIONS],
+    /// Unused slots (all zero) are left out of the JSON form.
+    #[serde(with = "crate::json::trimmed")]
+    #[schemars(with = "Vec<StepMsg>")]
     pub steps: [StepMsg; MAX_STEPS],
 }
 

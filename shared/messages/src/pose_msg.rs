@@ -1,13 +1,15 @@
 //! Poses in messages: plain arrays, converted exactly to and from [`Pose`].
 
-use bytemuck::Zeroable;
+use bytemuck::{NoUninit, Zeroable};
 use copycell_model::Pose;
 use iceoryx2::prelude::ZeroCopySend;
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
+use schemars::JsonSchema;
+use serde::{Deserialize, Serialize};
 
 use crate::MessageError;
 
-#[derive(Clone, Copy, Debug, PartialEq, ZeroCopySend, Zeroable)]
+#[derive(Clone, Copy, Debug, PartialEq, ZeroCopySend, Zeroable, Serialize, Deserialize, JsonSchema, NoUninit)]
 #[repr(C)]
 pub struct PoseMsg {
     pub position: [f64; 3],

@@ -1,9 +1,11 @@
 //! `cell/scene`: the scene id, library, layout primitives and target detections.
 
-use bytemuck::Zeroable;
+use bytemuck::{NoUninit, Zeroable};
 use copycell_model::{Camera, ContentId, Detection, LayoutPrimitive, Library, PrimitiveType, Scene};
 use iceoryx2::prelude::ZeroCopySend;
 use nalgebra::{IsometryMatrix3, Matrix3, Vector3};
+use schemars::JsonSchema;
+use serde::{Deserialize, Serialize};
 
 use crate::fixed_str::FixedStr;
 use crate::header::Header;
@@ -14,7 +16,7 @@ pub const MAX_LIBRARY: usize = 64;
 pub const MAX_LAYOUT: usize = 64;
 pub const MAX_DETECTIONS: usize = 64;
 
-#[derive(Clone, Copy, Debug, ZeroCopySend, Zeroable)]
+#[derive(Clone, Copy, Debug, ZeroCopySend, Zeroable, Serialize, Deserialize, JsonSchema, NoUninit)]
 #[repr(C)]
 pub struct LibraryEntryMsg {
     pub type_name: FixedStr<32>,
@@ -25,7 +27,7 @@ pub struct LibraryEntryMsg {
     pub model_center: [f64; 3],
 }
 
-#[derive(Clone, Copy, Debug, ZeroCopySend, Zeroable)]
+#[derive(Clone, Copy, Debug, ZeroCopySend, Zeroable, Serialize, Deserialize, JsonSchema, NoUninit)]
 #[repr(C)]
 pub struct LayoutMsg {
     pub id: FixedStr<32>,
@@ -33,7 +35,7 @@ pub struct LayoutMsg {
     pub pose: PoseMsg,
 }
 
-#[derive(Clone, Copy, Debug, ZeroCopySend, Zeroable)]
+#[derive(Clone, Copy, Debug, ZeroCopySend, Zeroable, Serialize, Deserialize, JsonSchema, NoUninit)]
 #[repr(C)]
 pub struct DetectionMsg {
     pub type_name: FixedStr<32>,
@@ -41,7 +43,7 @@ pub struct DetectionMsg {
     pub pose: PoseMsg,
 }
 
-#[derive(Clone, Copy, Debug, ZeroCopySend, Zeroable)]
+#[derive(Clone, Copy, Debug, ZeroCopySend, Zeroable, Serialize, Deserialize, JsonSchema)]
 #[repr(C)]
 pub struct CameraMsg {
     /// Row-major rotation of `T_world_camera`.
@@ -53,7 +55,7 @@ pub struct CameraMsg {
     pub height: u32,
 }
 
-#[derive(Clone, Copy, Debug, ZeroCopySend, Zeroable)]
+#[derive(Clone, Copy, Debug, ZeroCopySend, Zeroable, Serialize, Deserialize, JsonSchema)]
 #[repr(C)]
 #[type_name("copycell::SceneMsg")]
 pub struct SceneMsg {
@@ -68,8 +70,17 @@ pub struct SceneMsg {
     pub target_len: u32,
     pub has_camera: u32,
     pub camera: CameraMsg,
+    /// Unused slots (all zero) are left out of the JSON form.
+    #[serde(with = "crate::json::trimmed")]
+    #[schemars(with = "Vec<LibraryEntryMsg>")]
     pub library: [LibraryEntryMsg; MAX_LIBRARY],
+    /// Unused slots (all zero) are left out of the JSON form.
+    #[serde(with = "crate::json::trimmed")]
+    #[schemars(with = "Vec<LayoutMsg>")]
     pub layout: [LayoutMsg; MAX_LAYOUT],
+    /// Unused slots (all zero) are left out of the JSON form.
+    #[serde(with = "crate::json::trimmed")]
+    #[schemars(with = "Vec<DetectionMsg>")]
     pub target: [DetectionMsg; MAX_DETECTIONS],
 }
 

@@ -4,12 +4,14 @@
 use bytemuck::Zeroable;
 use copycell_model::{CommandId, CommandState, GripperState, JointVector, RobotMode, RobotState, SafetyMode};
 use iceoryx2::prelude::ZeroCopySend;
+use schemars::JsonSchema;
+use serde::{Deserialize, Serialize};
 
 use crate::MessageError;
 use crate::header::Header;
 use crate::pose_msg::PoseMsg;
 
-#[derive(Clone, Copy, Debug, ZeroCopySend, Zeroable)]
+#[derive(Clone, Copy, Debug, ZeroCopySend, Zeroable, Serialize, Deserialize, JsonSchema)]
 #[repr(C)]
 #[type_name("copycell::RobotStateMsg")]
 pub struct RobotStateMsg {
@@ -38,7 +40,7 @@ message!(RobotStateMsg, version 2, "robot state");
 /// The one-way delivery latency of the commands a robot side received, from the command's
 /// header stamp to its arrival (µs): a transport figure, kept by the robot side and reported
 /// with its state, so the cell can print it.
-#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend, Zeroable)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend, Zeroable, Serialize, Deserialize, JsonSchema)]
 #[repr(C)]
 pub struct CommandDelivery {
     pub count: u32,

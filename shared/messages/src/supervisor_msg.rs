@@ -1,8 +1,10 @@
 //! `cell/supervisor`: the process table.
 
-use bytemuck::Zeroable;
+use bytemuck::{NoUninit, Zeroable};
 use copycell_model::{ExitInfo, ProcessStatus, ProcessTable};
 use iceoryx2::prelude::ZeroCopySend;
+use schemars::JsonSchema;
+use serde::{Deserialize, Serialize};
 
 use crate::fixed_str::FixedStr;
 use crate::header::Header;
@@ -10,7 +12,7 @@ use crate::{MessageError, check_count, stored_count};
 
 pub const MAX_PROCESSES: usize = 16;
 
-#[derive(Clone, Copy, Debug, ZeroCopySend, Zeroable)]
+#[derive(Clone, Copy, Debug, ZeroCopySend, Zeroable, Serialize, Deserialize, JsonSchema, NoUninit)]
 #[repr(C)]
 pub struct ProcessMsg {
     pub name: FixedStr<32>,
@@ -27,13 +29,16 @@ pub struct ProcessMsg {
     pub last_error: FixedStr<160>,
 }
 
-#[derive(Clone, Copy, Debug, ZeroCopySend, Zeroable)]
+#[derive(Clone, Copy, Debug, ZeroCopySend, Zeroable, Serialize, Deserialize, JsonSchema)]
 #[repr(C)]
 #[type_name("copycell::SupervisorMsg")]
 pub struct SupervisorMsg {
     pub header: Header,
     pub process_count: u32,
     pub reserved: u32,
+    /// Unused slots (all zero) are left out of the JSON form.
+    #[serde(with = "crate::json::trimmed")]
+    #[schemars(with = "Vec<ProcessMsg>")]
     pub processes: [ProcessMsg; MAX_PROCESSES],
 }
 

@@ -10,6 +10,7 @@
 //!   Subscribers drop messages of another schema version with one clear error.
 //! - [`control`] is the request/response of operator commands.
 //! - [`cleanup`] finds and removes an instance's shared-memory files.
+//! - [`tap`] is a tool's reader: it takes no slot or sample the cell needs.
 
 pub mod channels;
 pub mod cleanup;
@@ -18,12 +19,14 @@ mod error;
 mod node;
 mod publisher;
 mod subscriber;
+pub mod tap;
 
 pub use channels::Channel;
 pub use error::TransportError;
 pub use node::{CellNode, SignalHandling, iceoryx2_config};
 pub use publisher::Publisher;
 pub use subscriber::{Received, Subscriber};
+pub use tap::{Tap, TapError, Tapped};
 
 /// The iceoryx2 service flavour the cell uses (inter-process, single-threaded ports).
 pub type Ipc = iceoryx2::service::ipc::Service;

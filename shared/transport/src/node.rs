@@ -95,22 +95,28 @@ impl CellNode {
     /// Opens (or creates) a channel's pub/sub service with the channel's QoS.
     pub(crate) fn open_pubsub<M: Message>(&self, channel: &Channel<M>) -> Result<PubSubService<M>, TransportError> {
         let name = Self::service_name(channel.name)?;
-        let q = channel.qos;
         self.retrying(
-            || {
-                self.node
-                    .service_builder(&name)
-                    .publish_subscribe::<M>()
-                    .history_size(q.history)
-                    .subscriber_max_buffer_size(q.subscriber_buffer)
-                    .enable_safe_overflow(q.safe_overflow)
-                    .max_publishers(q.max_publishers)
-                    .max_subscribers(q.max_subscribers)
-                    .max_nodes(q.max_nodes)
-                    .open_or_create()
-            },
+            || self.pubsub_builder(&name, channel).open_or_create(),
             |reason| TransportError::Service { channel: channel.name, reason },
         )
+    }
+
+    /// The service builder of a channel, with the channel's QoS.
+    pub(crate) fn pubsub_builder<M: Message>(
+        &self,
+        name: &ServiceName,
+        channel: &Channel<M>,
+    ) -> iceoryx2::service::builder::publish_subscribe::Builder<M, (), Ipc> {
+        let q = channel.qos;
+        self.node
+            .service_builder(name)
+            .publish_subscribe::<M>()
+            .history_size(q.history)
+            .subscriber_max_buffer_size(q.tap_buffer)
+            .enable_safe_overflow(q.safe_overflow)
+            .max_publishers(q.max_publishers)
+            .max_subscribers(q.max_subscribers)
+            .max_nodes(q.max_nodes)
     }
 
     /// Opens (or creates) the event service paired with a channel (same name).
