@@ -8,6 +8,8 @@
 //! - [`once`]: when a `--once` run is over, and with which exit code.
 //! - [`build_summary`]: what was planned, built and measured, printed when a build ends.
 //! - [`operator`]: the replies to `pause|resume|cancel|recover|stop`.
+//! - [`tools`]: `status`, `top`, `record`, `replay` and `export`, which read the cell without
+//!   disturbing it.
 
 pub mod build_summary;
 pub mod log_sink;
@@ -17,3 +19,4 @@ pub mod process_spec;
 pub mod restart_policy;
 pub mod scene_input;
 pub mod supervisor;
+pub mod tools;

@@ -1,5 +1,6 @@
 //! `copycell up` supervises the cell; `copycell pause|resume|cancel|recover|stop` send
-//! operator commands on `cell/control` and print every process's reply.
+//! operator commands on `cell/control` and print every process's reply; `status`, `top`,
+//! `record`, `replay` and `export` are the tools of `copycell_supervisor::tools`.
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -19,6 +20,7 @@ use copycell_supervisor::process_spec::{binary_dir, cell_processes, runnable};
 use copycell_supervisor::restart_policy::RestartPolicy;
 use copycell_supervisor::scene_input::{self, SceneInputError};
 use copycell_supervisor::supervisor::{Event, LaunchSettings, Supervisor};
+use copycell_supervisor::tools;
 use copycell_transport::channels::{EXECUTION, PLAN, ROBOT_STATE, SCENE, SUPERVISOR};
 use copycell_transport::waitset::CallbackProgression;
 use copycell_transport::{
@@ -46,6 +48,16 @@ enum Command {
     Recover(ControlArgs),
     /// Stop the arm now.
     Stop(ControlArgs),
+    /// Print one snapshot of the cell (exit 3 if no cell is running).
+    Status(tools::cli::StatusArgs),
+    /// Show the cell live in the terminal (q quits).
+    Top(tools::cli::TopArgs),
+    /// Record every channel into an MCAP file, or check a recording for lost messages.
+    Record(tools::cli::RecordArgs),
+    /// Publish a recording's channels again, with their original timing.
+    Replay(tools::cli::ReplayArgs),
+    /// Write one channel of a recording as a table.
+    Export(tools::cli::ExportArgs),
 }
 
 #[derive(Args)]
@@ -82,7 +94,7 @@ struct ControlArgs {
 }
 
 /// The supervisor's node name; operator commands use other names.
-const SUPERVISOR_NODE: &str = "copycell";
+use tools::observer::SUPERVISOR_NODE;
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
@@ -93,6 +105,11 @@ fn main() -> ExitCode {
         Command::Cancel(a) => (ControlCommand::Cancel, a),
         Command::Recover(a) => (ControlCommand::Recover, a),
         Command::Stop(a) => (ControlCommand::Stop, a),
+        Command::Status(a) => return tools::cli::status(&a),
+        Command::Top(a) => return tools::cli::top(&a),
+        Command::Record(a) => return tools::cli::record(&a),
+        Command::Replay(a) => return tools::cli::replay(&a),
+        Command::Export(a) => return tools::cli::export(&a),
     };
     control(command, &args)
 }

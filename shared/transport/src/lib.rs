@@ -24,7 +24,7 @@ pub mod tap;
 pub use channels::Channel;
 pub use error::TransportError;
 pub use node::{CellNode, SignalHandling, iceoryx2_config};
-pub use publisher::Publisher;
+pub use publisher::{PublishError, Publisher};
 pub use subscriber::{Received, Subscriber};
 pub use tap::{Tap, TapError, Tapped};
 

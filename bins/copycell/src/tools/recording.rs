@@ -1,0 +1,258 @@
+//! Recordings of the cell's channels in MCAP, the format Foxglove and rosbag2 read.
+//!
+//! Each channel is an MCAP channel of the same name whose messages are the JSON form of the
+//! cell's messages (`copycell_messages::json`), with the message type's JSON schema. A
+//! message's log time is when the recorder received it and its publish time is its header
+//! stamp, both in ns since the Unix epoch. Its header (sequence number, sender epoch) is kept
+//! in the JSON, so [`check`] can tell from the sequence numbers whether any message was lost.
+
+use std::collections::{BTreeMap, HashMap};
+use std::fs::File;
+use std::io::BufWriter;
+use std::path::{Path, PathBuf};
+use std::time::{SystemTime, UNIX_EPOCH};
+
+use copycell_messages::{Header, monotonic_ns};
+
+use super::channels::{Arrival, message_type};
+
+/// The profile written into recordings' headers.
+pub const PROFILE: &str = "copycell";
+/// The message and schema encodings.
+pub const MESSAGE_ENCODING: &str = "json";
+pub const SCHEMA_ENCODING: &str = "jsonschema";
+
+#[derive(Debug, thiserror::Error)]
+pub enum RecordingError {
+    #[error("{}: {source}", path.display())]
+    Io { path: PathBuf, source: std::io::Error },
+    #[error("{}: not a readable MCAP file: {source}", path.display())]
+    Mcap { path: PathBuf, source: mcap::McapError },
+    #[error("{}: message {index} on {channel}: {reason}", path.display())]
+    Message { path: PathBuf, index: usize, channel: String, reason: String },
+    #[error("{channel}: not a channel of the cell")]
+    UnknownChannel { channel: String },
+}
+
+/// Converts `CLOCK_MONOTONIC` stamps (the headers' clock) to Unix time.
+#[derive(Clone, Copy, Debug)]
+pub struct WallClock {
+    offset_ns: i128,
+}
+
+impl WallClock {
+    pub fn now() -> WallClock {
+        let unix = SystemTime::now().duration_since(UNIX_EPOCH).map_or(0, |d| d.as_nanos() as i128);
+        WallClock { offset_ns: unix - i128::from(monotonic_ns()) }
+    }
+
+    pub fn unix_ns(&self, monotonic_ns: u64) -> u64 {
+        (i128::from(monotonic_ns) + self.offset_ns).clamp(0, i128::from(u64::MAX)) as u64
+    }
+}
+
+/// Writes a recording, one channel at a time as messages arrive.
+pub struct Recorder {
+    path: PathBuf,
+    writer: mcap::Writer<BufWriter<File>>,
+    channels: HashMap<&'static str, u16>,
+    clock: WallClock,
+    counts: BTreeMap<&'static str, u64>,
+}
+
+impl Recorder {
+    pub fn create(path: &Path) -> Result<Recorder, RecordingError> {
+        let file = File::create(path).map_err(|source| RecordingError::Io { path: path.into(), source })?;
+        let writer = mcap::WriteOptions::new()
+            .profile(PROFILE)
+            .compression(None)
+            .create(BufWriter::new(file))
+            .map_err(|source| RecordingError::Mcap { path: path.into(), source })?;
+        Ok(Recorder {
+            path: path.into(),
+            writer,
+            channels: HashMap::new(),
+            clock: WallClock::now(),
+            counts: BTreeMap::new(),
+        })
+    }
+
+    fn mcap_error(&self) -> impl FnOnce(mcap::McapError) -> RecordingError + '_ {
+        |source| RecordingError::Mcap { path: self.path.clone(), source }
+    }
+
+    /// The MCAP channel of `name`, added (with its schema) on first use.
+    fn channel(&mut self, name: &'static str) -> Result<u16, RecordingError> {
+        if let Some(id) = self.channels.get(name) {
+            return Ok(*id);
+        }
+        let t = message_type(name).ok_or_else(|| RecordingError::UnknownChannel { channel: name.into() })?;
+        let schema = self
+            .writer
+            .add_schema(&format!("copycell.{}", t.type_name), SCHEMA_ENCODING, &t.json_schema)
+            .map_err(|source| RecordingError::Mcap { path: self.path.clone(), source })?;
+        let metadata = BTreeMap::from([
+            ("schema_version".to_string(), t.schema_version.to_string()),
+            ("type".to_string(), format!("copycell::{}", t.type_name)),
+        ]);
+        let id = self
+            .writer
+            .add_channel(schema, name, MESSAGE_ENCODING, &metadata)
+            .map_err(|source| RecordingError::Mcap { path: self.path.clone(), source })?;
+        self.channels.insert(name, id);
+        Ok(id)
+    }
+
+    /// Writes one message a tap received.
+    pub fn write(&mut self, arrival: &Arrival<'_>) -> Result<(), RecordingError> {
+        let channel_id = self.channel(arrival.channel)?;
+        let header = arrival.message.header();
+        let record = mcap::records::MessageHeader {
+            channel_id,
+            // MCAP's sequence is 32 bits; the full one is in the message's header.
+            sequence: header.sequence as u32,
+            log_time: self.clock.unix_ns(arrival.received_ns),
+            publish_time: self.clock.unix_ns(header.stamp_ns),
+        };
+        let data = arrival.message.to_json();
+        self.writer.write_to_known_channel(&record, &data).map_err(self.mcap_error())?;
+        *self.counts.entry(arrival.channel).or_default() += 1;
+        Ok(())
+    }
+
+    /// Messages written so far, per channel.
+    pub fn counts(&self) -> &BTreeMap<&'static str, u64> {
+        &self.counts
+    }
+
+    /// Writes the summary and index and closes the file.
+    pub fn finish(mut self) -> Result<BTreeMap<&'static str, u64>, RecordingError> {
+        self.writer.finish().map_err(self.mcap_error())?;
+        Ok(self.counts)
+    }
+}
+
+/// One recorded message.
+#[derive(Clone, Debug)]
+pub struct Recorded {
+    pub channel: String,
+    pub log_time_ns: u64,
+    pub publish_time_ns: u64,
+    pub json: Vec<u8>,
+}
+
+/// Reads every message of a recording, in file order.
+pub fn read(path: &Path) -> Result<Vec<Recorded>, RecordingError> {
+    let bytes = std::fs::read(path).map_err(|source| RecordingError::Io { path: path.into(), source })?;
+    let mcap_error = |source| RecordingError::Mcap { path: path.into(), source };
+    let mut out = Vec::new();
+    for message in mcap::MessageStream::new(&bytes).map_err(mcap_error)? {
+        let m = message.map_err(mcap_error)?;
+        out.push(Recorded {
+            channel: m.channel.topic.clone(),
+            log_time_ns: m.log_time,
+            publish_time_ns: m.publish_time,
+            json: m.data.into_owned(),
+        });
+    }
+    Ok(out)
+}
+
+/// The header of a recorded message, read from its JSON form.
+pub fn header_of(path: &Path, index: usize, m: &Recorded) -> Result<Header, RecordingError> {
+    #[derive(serde::Deserialize)]
+    struct HeaderOnly {
+        header: Header,
+    }
+    serde_json::from_slice::<HeaderOnly>(&m.json).map(|h| h.header).map_err(|e| RecordingError::Message {
+        path: path.into(),
+        index,
+        channel: m.channel.clone(),
+        reason: format!("no readable header: {e}"),
+    })
+}
+
+/// What [`check`] found on one channel.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct ChannelCheck {
+    pub messages: u64,
+    /// Distinct senders (sender epochs: a restarted sender is a new one).
+    pub senders: usize,
+    /// Messages missing between the first and the last of each sender.
+    pub lost: u64,
+    /// Messages whose sequence number did not go up (repeated or out of order).
+    pub out_of_order: u64,
+}
+
+/// Checks from the sequence numbers that no message was lost: per channel and sender, the
+/// recorded sequence numbers must run without gaps.
+pub fn check(path: &Path) -> Result<BTreeMap<String, ChannelCheck>, RecordingError> {
+    let mut last: HashMap<(String, u64), u64> = HashMap::new();
+    let mut report: BTreeMap<String, ChannelCheck> = BTreeMap::new();
+    for (index, m) in read(path)?.iter().enumerate() {
+        let h = header_of(path, index, m)?;
+        let entry = report.entry(m.channel.clone()).or_default();
+        entry.messages += 1;
+        match last.insert((m.channel.clone(), h.sender_epoch_ns), h.sequence) {
+            None => entry.senders += 1,
+            Some(prev) if h.sequence > prev => entry.lost += h.sequence - prev - 1,
+            Some(prev) => {
+                entry.out_of_order += 1;
+                last.insert((m.channel.clone(), h.sender_epoch_ns), prev.max(h.sequence));
+            }
+        }
+    }
+    Ok(report)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::tools::channels::AnyMessage;
+    use copycell_messages::{ExecutionMsg, RobotStateMsg, zeroed_box};
+
+    fn state(sequence: u64, epoch: u64) -> Box<RobotStateMsg> {
+        let mut m = zeroed_box::<RobotStateMsg>();
+        m.header =
+            Header { schema_version: 2, reserved: 0, sequence, stamp_ns: 1_000 + sequence, sender_epoch_ns: epoch };
+        m.q[2] = sequence as f64 * 0.01;
+        m
+    }
+
+    fn arrival<'a>(channel: &'static str, message: AnyMessage<'a>) -> Arrival<'a> {
+        Arrival { channel, message, received_ns: monotonic_ns(), from_history: false, latency_ns: None }
+    }
+
+    #[test]
+    fn a_recording_reads_back_and_its_check_finds_every_gap() {
+        let dir = std::env::temp_dir().join(format!("copycell-recording-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("run.mcap");
+        let mut rec = Recorder::create(&path).unwrap();
+        // Sender 7 loses 3 and 6..=7; sender 8 (a restart) starts over at 1.
+        let states: Vec<_> =
+            [(1, 7), (2, 7), (4, 7), (5, 7), (8, 7), (1, 8), (2, 8)].into_iter().map(|(s, e)| state(s, e)).collect();
+        for s in &states {
+            rec.write(&arrival("cell/robot/state", AnyMessage::State(s))).unwrap();
+        }
+        let e = zeroed_box::<ExecutionMsg>();
+        rec.write(&arrival("cell/execution", AnyMessage::Execution(&e))).unwrap();
+        let counts = rec.finish().unwrap();
+        assert_eq!(counts["cell/robot/state"], 7);
+
+        let back = read(&path).unwrap();
+        assert_eq!(back.len(), 8);
+        assert_eq!(back[2].channel, "cell/robot/state");
+        let m = copycell_messages::json::from_json::<RobotStateMsg>(&back[2].json).unwrap();
+        assert_eq!((m.header.sequence, m.q[2]), (4, 0.04));
+        let report = check(&path).unwrap();
+        let s = &report["cell/robot/state"];
+        assert_eq!((s.messages, s.senders, s.lost, s.out_of_order), (7, 2, 3, 0));
+        assert_eq!(report["cell/execution"].lost, 0);
+
+        std::fs::write(&path, b"not mcap").unwrap();
+        let e = check(&path).unwrap_err();
+        assert!(e.to_string().contains("run.mcap: not a readable MCAP file"), "{e}");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}
