@@ -151,7 +151,7 @@ fn once_exits_with_the_documented_codes() {
     assert!(cell.shm_files().is_empty(), "--once cleans up: {:#?}", cell.shm_files());
     summary_holds(&text, "the mock robot");
     let picture = cell.config.builds_dir().join("2e838b4a770255d4.svg");
-    assert!(std::fs::read_to_string(&picture).unwrap().contains("built: the simulated robot's world (stands)"));
+    assert!(std::fs::read_to_string(&picture).unwrap().contains("the simulated robot's world: stands"));
 
     // The same build through ur-bridge and mock-ur, over RTDE on the cell's loopback address.
     // The watchdog at 5 Hz: a whole-cell run on two loaded cores must not stop on one late

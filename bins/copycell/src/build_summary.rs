@@ -10,14 +10,15 @@
 //! out for this build; a real robot's is not observed, and the summary says so.
 
 use std::collections::VecDeque;
-use std::fmt::{self, Write};
+use std::fmt;
 use std::path::{Path, PathBuf};
 
 use copycell_config::durable::write_atomic;
 use copycell_config::{Backend, BuildStore, BuildStoreError, CellConfig};
 use copycell_messages::CommandDelivery;
 use copycell_model::{ContentId, Plan, Scene};
-use copycell_planner::{Settings, render, verify};
+use copycell_planner::render::{self, Panel};
+use copycell_planner::{Settings, verify};
 use copycell_sim_world::{BuildReport, Where, World};
 use nalgebra::Vector3;
 
@@ -301,62 +302,46 @@ impl BuildSummary {
     pub fn write_picture(&mut self, scene: &Scene, dir: &Path) -> std::io::Result<PathBuf> {
         let built = self.built.as_ref().and_then(|b| b.report.built_plan(&self.plan));
         let svg = picture(scene, &self.plan, built.as_ref(), self.built.as_ref().map(|b| &b.standing));
-        std::fs::create_dir_all(dir)?;
         let path = dir.join(format!("{}.svg", self.plan_id));
-        write_atomic(&path, svg.as_bytes())?;
+        write_svg(&path, &svg)?;
         self.picture = Some(path.clone());
         Ok(path)
     }
 }
 
-/// The planned structure above the built one, each in the planner's three views.
+fn write_svg(path: &Path, svg: &str) -> std::io::Result<()> {
+    if let Some(dir) = path.parent() {
+        std::fs::create_dir_all(dir)?;
+    }
+    write_atomic(path, svg.as_bytes())
+}
+
+/// The planned structure (left) beside the built one (right), at one scale, each in the
+/// planner's three views.
 pub fn picture(scene: &Scene, plan: &Plan, built: Option<&Plan>, standing: Option<&Standing>) -> String {
-    const TITLE: f64 = 28.0;
-    let planned = render::render(scene, plan);
-    let (width, height) = size_of(&planned);
-    let mut panels = vec![(format!("planned: plan {} for scene `{}`", plan.id(), scene.name), planned)];
-    if let Some(b) = built {
-        let verdict = match standing {
-            Some(Standing::Stands) => "stands".to_string(),
-            Some(Standing::Falls(why)) => format!("FALLS: {why}"),
-            Some(Standing::NotJudged(why)) => format!("not judged: {why}"),
-            None => String::new(),
-        };
-        // The built poses make another plan id; the footer names the plan that was built.
-        let panel = render::render(scene, b)
-            .replace(&format!("plan {}:", b.id()), &format!("as built for plan {}:", plan.id()));
-        panels.push((format!("built: the simulated robot's world ({verdict})"), panel));
-    }
-    let total = panels.len() as f64 * (height + TITLE);
-    let mut svg = String::new();
-    let _ = writeln!(
-        svg,
-        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{width}" height="{total}" viewBox="0 0 {width} {total}" font-family="sans-serif" font-size="13">"#
-    );
-    let _ = writeln!(svg, r#"<rect width="100%" height="100%" fill="white"/>"#);
-    for (k, (title, panel)) in panels.iter().enumerate() {
-        let y = k as f64 * (height + TITLE);
-        let _ = writeln!(svg, r#"<text x="24" y="{}" font-weight="bold">{}</text>"#, y + 19.0, escape(title));
-        // The panel is a complete SVG; nested, it is placed by x and y.
-        let _ =
-            writeln!(svg, "{}", panel.trim_end().replacen("<svg ", &format!(r#"<svg x="0" y="{}" "#, y + TITLE), 1));
-    }
-    svg.push_str("</svg>\n");
-    svg
-}
-
-/// The width and height attributes of an SVG's root element.
-fn size_of(svg: &str) -> (f64, f64) {
-    let attr = |name: &str| {
-        let key = format!(r#" {name}=""#);
-        let start = svg.find(&key)? + key.len();
-        svg[start..].split('"').next()?.parse::<f64>().ok()
+    let mut title = vec!["planned".to_string(), format!("plan {} for scene `{}`", plan.id(), scene.name)];
+    let verdict = match standing {
+        Some(Standing::Stands) => "stands".to_string(),
+        Some(Standing::Falls(why)) => format!("FALLS: {why}"),
+        Some(Standing::NotJudged(why)) => format!("not judged: {why}"),
+        None => "not judged".to_string(),
     };
-    (attr("width").unwrap_or(960.0), attr("height").unwrap_or(380.0))
-}
-
-fn escape(text: &str) -> String {
-    text.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;")
+    let panels = match built {
+        Some(b) => vec![
+            Panel::planned(scene, plan).titled(title),
+            Panel::built(scene, plan, b)
+                .titled(vec!["built".into(), format!("the simulated robot's world: {verdict}")]),
+        ],
+        // A lone plan has its views in a row.
+        None => {
+            title.push(match standing {
+                Some(_) => format!("built: not drawn, the simulated world misses primitives ({verdict})"),
+                None => "built: not observed (a real robot)".to_string(),
+            });
+            vec![Panel::planned(scene, plan).titled(title)]
+        }
+    };
+    render::compose(scene, &panels)
 }
 
 #[cfg(test)]
@@ -446,13 +431,23 @@ mod tests {
     }
 
     #[test]
-    fn the_picture_nests_both_panels() {
+    fn the_picture_has_the_plan_left_of_what_was_built_and_the_summary_names_it() {
         let a = copycell_planner::suite::paper_structures().swap_remove(0);
-        let (plan, _) = copycell_planner::solve(&a.synth.scene, &Settings::default(), &mut || false).unwrap();
-        let svg = picture(&a.synth.scene, &plan, Some(&plan), Some(&Standing::Stands));
-        assert_eq!(svg.matches("<svg ").count(), 3, "the outer SVG and two panels");
-        assert_eq!(svg.matches("</svg>").count(), 3);
-        assert!(svg.contains("built: the simulated robot's world (stands)"));
-        assert_eq!(size_of(&render::render(&a.synth.scene, &plan)), (960.0, 380.0));
+        let scene = &a.synth.scene;
+        let (plan, _) = copycell_planner::solve(scene, &Settings::default(), &mut || false).unwrap();
+        let svg = picture(scene, &plan, Some(&plan), Some(&Standing::Stands));
+        assert_eq!(svg.matches("<svg ").count(), 1);
+        assert!(svg.contains("the simulated robot's world: stands"), "{svg}");
+        let (planned, built) = (svg.find(">planned</text>").unwrap(), svg.find(">built</text>").unwrap());
+        assert!(planned < built && svg[built - 80..built].contains(r#"<text x="340""#), "built is the right column");
+        let alone = picture(scene, &plan, None, None);
+        assert!(alone.contains("built: not observed") && !alone.contains(">built</text>"));
+
+        let dir = std::env::temp_dir().join(format!("copycell-summary-{}", std::process::id()));
+        let mut summary = BuildSummary::new(plan.id(), scene, plan.clone(), None);
+        summary.write_picture(scene, &dir).unwrap();
+        let text = summary.lines().join("\n");
+        assert!(text.contains(&format!("picture: {}", dir.join(format!("{}.svg", plan.id())).display())), "{text}");
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 }
