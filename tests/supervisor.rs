@@ -152,6 +152,9 @@ fn once_exits_with_the_documented_codes() {
     summary_holds(&text, "the mock robot");
     let picture = cell.config.builds_dir().join("2e838b4a770255d4.svg");
     assert!(std::fs::read_to_string(&picture).unwrap().contains("the simulated robot's world: stands"));
+    let timeline = std::fs::read_to_string(cell.config.builds_dir().join("2e838b4a770255d4-timeline.svg")).unwrap();
+    assert_eq!(timeline.matches(r#"<rect class="phase""#).count(), 11 * 8 + 1, "every phase of 11 steps, the way home");
+    assert!(text.contains("timeline: "), "{text}");
 
     // The same build through ur-bridge and mock-ur, over RTDE on the cell's loopback address.
     // The watchdog at 5 Hz: a whole-cell run on two loaded cores must not stop on one late

@@ -1,7 +1,8 @@
 //! What `copycell up` says when a build ends: how the plan was made (planning time,
 //! rollouts), what the camera saw and what the planner inferred, how far the built structure
 //! is from the plan and whether it stands, how long the pipeline took to its first robot
-//! command, how fast commands reached the robot side, and where the picture of the result is.
+//! command, how fast commands reached the robot side, and where the pictures of the result
+//! and of the build's timeline ([`build_timeline`](crate::build_timeline)) are.
 //!
 //! The plan and its scene are the ones the supervisor saw on `cell/plan` and `cell/scene`
 //! ([`Recent`]), or else the build motion stored (`state/build-plan.json`,
@@ -16,11 +17,13 @@ use std::path::{Path, PathBuf};
 use copycell_config::durable::write_atomic;
 use copycell_config::{Backend, BuildStore, BuildStoreError, CellConfig};
 use copycell_messages::CommandDelivery;
-use copycell_model::{ContentId, Plan, Scene};
+use copycell_model::{ContentId, Execution, Outcome, Plan, Scene};
 use copycell_planner::render::{self, Panel};
 use copycell_planner::{Settings, verify};
 use copycell_sim_world::{BuildReport, Where, World};
 use nalgebra::Vector3;
+
+use crate::build_timeline::{self, Timeline};
 
 #[derive(Debug, thiserror::Error)]
 pub enum SummaryError {
@@ -33,13 +36,15 @@ pub enum SummaryError {
 }
 
 /// The newest scenes and plans seen on the channels (a few of each), by id, with when each
-/// stage of the pipeline first published them (`CLOCK_MONOTONIC` ns, the header stamps).
+/// stage of the pipeline first published them (`CLOCK_MONOTONIC` ns, the header stamps), and
+/// motion's reports on the build in progress.
 #[derive(Clone, Debug, Default)]
 pub struct Recent {
     /// The scene `copycell up --scene` queued itself, and when.
     queued: Option<(ContentId, u64)>,
     scenes: VecDeque<(Scene, u64)>,
     plans: VecDeque<SeenPlan>,
+    timeline: Timeline,
 }
 
 #[derive(Clone, Debug)]
@@ -82,8 +87,16 @@ impl Recent {
         }
     }
 
+    /// A report of motion's on `cell/execution`.
+    pub fn execution(&mut self, e: &Execution, stamp_ns: u64) {
+        self.timeline.record(e, stamp_ns);
+        if e.outcome == Outcome::Started {
+            self.command_started(e.plan_id, stamp_ns);
+        }
+    }
+
     /// A command started for `plan` (motion's `Started` report).
-    pub fn command_started(&mut self, plan: ContentId, stamp_ns: u64) {
+    fn command_started(&mut self, plan: ContentId, stamp_ns: u64) {
         if let Some(p) = self.plans.iter_mut().find(|p| p.id == plan) {
             p.first_command_ns.get_or_insert(stamp_ns);
         }
@@ -167,6 +180,7 @@ pub struct BuildSummary {
     pub latency: Option<Latency>,
     pub delivery: Option<CommandDelivery>,
     pub picture: Option<PathBuf>,
+    pub timeline: Option<PathBuf>,
 }
 
 /// The stored build of `plan_id`: its plan and scene, if the store holds that plan.
@@ -228,7 +242,9 @@ pub fn summarise(
     summary.latency = recent.latency(plan_id);
     summary.delivery = delivery;
     let dir = config.builds_dir();
-    summary.write_picture(&scene, &dir).map_err(|source| SummaryError::Picture { path: dir, source })?;
+    let failed = |source| SummaryError::Picture { path: dir.clone(), source };
+    summary.write_picture(&scene, &dir).map_err(failed)?;
+    summary.write_timeline(&recent.timeline.marks(plan_id), &dir).map_err(failed)?;
     Ok(summary)
 }
 
@@ -245,6 +261,7 @@ impl BuildSummary {
             latency: None,
             delivery: None,
             picture: None,
+            timeline: None,
         }
     }
 
@@ -295,6 +312,9 @@ impl BuildSummary {
         if let Some(path) = &self.picture {
             lines.push(format!("  picture: {}", path.display()));
         }
+        if let Some(path) = &self.timeline {
+            lines.push(format!("  timeline: {}", path.display()));
+        }
         lines
     }
 
@@ -306,6 +326,26 @@ impl BuildSummary {
         write_svg(&path, &svg)?;
         self.picture = Some(path.clone());
         Ok(path)
+    }
+
+    /// Writes the timeline of the build, from motion's reports `marks`, to
+    /// `dir/<plan id>-timeline.svg`; none if no command was sent.
+    pub fn write_timeline(&mut self, marks: &[build_timeline::Mark], dir: &Path) -> std::io::Result<Option<PathBuf>> {
+        let steps: Vec<String> = self
+            .plan
+            .steps
+            .iter()
+            .map(|s| {
+                let inferred = if s.detection.is_none() { " (inferred)" } else { "" };
+                format!("{} {}{inferred}", s.object, s.type_name)
+            })
+            .collect();
+        let title = format!("timeline of the build of plan {} (scene `{}`)", self.plan_id, self.scene_name);
+        let Some(svg) = build_timeline::svg(&title, &steps, marks) else { return Ok(None) };
+        let path = dir.join(format!("{}-timeline.svg", self.plan_id));
+        write_svg(&path, &svg)?;
+        self.timeline = Some(path.clone());
+        Ok(Some(path))
     }
 }
 
@@ -350,6 +390,12 @@ mod tests {
 
     use super::*;
 
+    /// Motion's report on the first phase of `plan`'s first step.
+    fn report(plan: ContentId, outcome: Outcome) -> Execution {
+        let phase = copycell_model::Phase::ApproachPick;
+        Execution { plan_id: plan, step_index: 0, step_count: 1, phase, outcome, detail: String::new() }
+    }
+
     #[test]
     fn recent_builds_keep_their_first_stamps_and_only_a_few_are_kept() {
         let a = copycell_planner::suite::paper_structures().swap_remove(0);
@@ -363,8 +409,8 @@ mod tests {
         t.scene(scene.clone(), 999_000_000);
         t.plan(id, plan.clone(), 321_000_000);
         assert_eq!(t.latency(id), None, "no command yet");
-        t.command_started(id, 400_000_000);
-        t.command_started(id, 900_000_000);
+        t.execution(&report(id, Outcome::Started), 400_000_000);
+        t.execution(&report(id, Outcome::Started), 900_000_000);
         assert_eq!(t.build(id), Some((plan.clone(), scene.clone())));
         let l = t.latency(id).unwrap();
         assert_eq!(
@@ -431,7 +477,7 @@ mod tests {
     }
 
     #[test]
-    fn the_picture_has_the_plan_left_of_what_was_built_and_the_summary_names_it() {
+    fn the_picture_has_the_plan_left_of_what_was_built_and_the_summary_names_both_pictures() {
         let a = copycell_planner::suite::paper_structures().swap_remove(0);
         let scene = &a.synth.scene;
         let (plan, _) = copycell_planner::solve(scene, &Settings::default(), &mut || false).unwrap();
@@ -446,8 +492,18 @@ mod tests {
         let dir = std::env::temp_dir().join(format!("copycell-summary-{}", std::process::id()));
         let mut summary = BuildSummary::new(plan.id(), scene, plan.clone(), None);
         summary.write_picture(scene, &dir).unwrap();
+        let mut recent = Recent::default();
+        recent.execution(&report(plan.id(), Outcome::Started), 5_000_000);
+        recent.execution(&report(plan.id(), Outcome::Completed), 905_000_000);
+        let written = summary.write_timeline(&recent.timeline.marks(plan.id()), &dir).unwrap().unwrap();
+        assert!(
+            std::fs::read_to_string(&written)
+                .unwrap()
+                .contains(&format!("step 1: {} {}", plan.steps[0].object, plan.steps[0].type_name))
+        );
         let text = summary.lines().join("\n");
         assert!(text.contains(&format!("picture: {}", dir.join(format!("{}.svg", plan.id())).display())), "{text}");
+        assert!(text.contains(&format!("timeline: {}", written.display())), "{text}");
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }

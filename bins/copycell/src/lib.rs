@@ -7,9 +7,11 @@
 //! - [`scene_input`]: `--scene`, checked and dropped into the inbox.
 //! - [`once`]: when a `--once` run is over, and with which exit code.
 //! - [`build_summary`]: what was planned, built and measured, printed when a build ends.
+//! - [`build_timeline`]: each step's phases over time, drawn when a build ends.
 //! - [`operator`]: the replies to `pause|resume|cancel|recover|stop`.
 
 pub mod build_summary;
+pub mod build_timeline;
 pub mod log_sink;
 pub mod once;
 pub mod operator;

@@ -373,7 +373,7 @@ struct Summaries<'a> {
 }
 
 impl Summaries<'_> {
-    /// Prints the summary of the build of `plan_id`, which just ended, and writes its picture.
+    /// Prints the summary of the build of `plan_id`, which just ended, and writes its pictures.
     fn print(&self, plan_id: ContentId, states: &Subscriber<RobotStateMsg>) {
         let delivery = states.latest().ok().flatten().map(|m| m.command_delivery);
         match build_summary::summarise(self.config, plan_id, &self.recent.borrow(), delivery) {
@@ -420,8 +420,9 @@ impl Pipeline<'_> {
         }
         while let Some(m) = self.executions.receive()? {
             let Ok(e) = m.to_domain() else { continue };
+            self.summaries.recent.borrow_mut().execution(&e, m.header().stamp_ns);
             match e.outcome {
-                Outcome::Started => self.summaries.recent.borrow_mut().command_started(e.plan_id, m.header().stamp_ns),
+                Outcome::Started => {}
                 Outcome::BuildDone => {
                     say(&e.to_string());
                     self.summaries.print(e.plan_id, &self.states);
