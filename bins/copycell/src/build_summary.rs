@@ -1,7 +1,8 @@
 //! What `copycell up` says when a build ends: how the plan was made (planning time,
 //! rollouts), what the camera saw and what the planner inferred, how far the built structure
 //! is from the plan and whether it stands, how long the pipeline took to its first robot
-//! command, how fast commands reached the robot side, and where the picture of the result is.
+//! command, how fast commands reached the robot side, and where the pictures of the result
+//! and of the build's timeline ([`build_timeline`](crate::build_timeline)) are.
 //!
 //! The plan and its scene are the ones the supervisor saw on `cell/plan` and `cell/scene`
 //! ([`Recent`]), or else the build motion stored (`state/build-plan.json`,
@@ -10,16 +11,19 @@
 //! out for this build; a real robot's is not observed, and the summary says so.
 
 use std::collections::VecDeque;
-use std::fmt::{self, Write};
+use std::fmt;
 use std::path::{Path, PathBuf};
 
 use copycell_config::durable::write_atomic;
 use copycell_config::{Backend, BuildStore, BuildStoreError, CellConfig};
 use copycell_messages::CommandDelivery;
-use copycell_model::{ContentId, Plan, Scene};
-use copycell_planner::{Settings, render, verify};
+use copycell_model::{ContentId, Execution, Outcome, Plan, Scene};
+use copycell_planner::render::{self, Panel};
+use copycell_planner::{Settings, verify};
 use copycell_sim_world::{BuildReport, Where, World};
 use nalgebra::Vector3;
+
+use crate::build_timeline::{self, Timeline};
 
 #[derive(Debug, thiserror::Error)]
 pub enum SummaryError {
@@ -32,13 +36,15 @@ pub enum SummaryError {
 }
 
 /// The newest scenes and plans seen on the channels (a few of each), by id, with when each
-/// stage of the pipeline first published them (`CLOCK_MONOTONIC` ns, the header stamps).
+/// stage of the pipeline first published them (`CLOCK_MONOTONIC` ns, the header stamps), and
+/// motion's reports on the build in progress.
 #[derive(Clone, Debug, Default)]
 pub struct Recent {
     /// The scene `copycell up --scene` queued itself, and when.
     queued: Option<(ContentId, u64)>,
     scenes: VecDeque<(Scene, u64)>,
     plans: VecDeque<SeenPlan>,
+    timeline: Timeline,
 }
 
 #[derive(Clone, Debug)]
@@ -81,8 +87,16 @@ impl Recent {
         }
     }
 
+    /// A report of motion's on `cell/execution`.
+    pub fn execution(&mut self, e: &Execution, stamp_ns: u64) {
+        self.timeline.record(e, stamp_ns);
+        if e.outcome == Outcome::Started {
+            self.command_started(e.plan_id, stamp_ns);
+        }
+    }
+
     /// A command started for `plan` (motion's `Started` report).
-    pub fn command_started(&mut self, plan: ContentId, stamp_ns: u64) {
+    fn command_started(&mut self, plan: ContentId, stamp_ns: u64) {
         if let Some(p) = self.plans.iter_mut().find(|p| p.id == plan) {
             p.first_command_ns.get_or_insert(stamp_ns);
         }
@@ -166,6 +180,7 @@ pub struct BuildSummary {
     pub latency: Option<Latency>,
     pub delivery: Option<CommandDelivery>,
     pub picture: Option<PathBuf>,
+    pub timeline: Option<PathBuf>,
 }
 
 /// The stored build of `plan_id`: its plan and scene, if the store holds that plan.
@@ -227,7 +242,9 @@ pub fn summarise(
     summary.latency = recent.latency(plan_id);
     summary.delivery = delivery;
     let dir = config.builds_dir();
-    summary.write_picture(&scene, &dir).map_err(|source| SummaryError::Picture { path: dir, source })?;
+    let failed = |source| SummaryError::Picture { path: dir.clone(), source };
+    summary.write_picture(&scene, &dir).map_err(failed)?;
+    summary.write_timeline(&recent.timeline.marks(plan_id), &dir).map_err(failed)?;
     Ok(summary)
 }
 
@@ -244,6 +261,7 @@ impl BuildSummary {
             latency: None,
             delivery: None,
             picture: None,
+            timeline: None,
         }
     }
 
@@ -294,6 +312,9 @@ impl BuildSummary {
         if let Some(path) = &self.picture {
             lines.push(format!("  picture: {}", path.display()));
         }
+        if let Some(path) = &self.timeline {
+            lines.push(format!("  timeline: {}", path.display()));
+        }
         lines
     }
 
@@ -301,62 +322,66 @@ impl BuildSummary {
     pub fn write_picture(&mut self, scene: &Scene, dir: &Path) -> std::io::Result<PathBuf> {
         let built = self.built.as_ref().and_then(|b| b.report.built_plan(&self.plan));
         let svg = picture(scene, &self.plan, built.as_ref(), self.built.as_ref().map(|b| &b.standing));
-        std::fs::create_dir_all(dir)?;
         let path = dir.join(format!("{}.svg", self.plan_id));
-        write_atomic(&path, svg.as_bytes())?;
+        write_svg(&path, &svg)?;
         self.picture = Some(path.clone());
         Ok(path)
     }
+
+    /// Writes the timeline of the build, from motion's reports `marks`, to
+    /// `dir/<plan id>-timeline.svg`; none if no command was sent.
+    pub fn write_timeline(&mut self, marks: &[build_timeline::Mark], dir: &Path) -> std::io::Result<Option<PathBuf>> {
+        let steps: Vec<String> = self
+            .plan
+            .steps
+            .iter()
+            .map(|s| {
+                let inferred = if s.detection.is_none() { " (inferred)" } else { "" };
+                format!("{} {}{inferred}", s.object, s.type_name)
+            })
+            .collect();
+        let title = format!("timeline of the build of plan {} (scene `{}`)", self.plan_id, self.scene_name);
+        let Some(svg) = build_timeline::svg(&title, &steps, marks) else { return Ok(None) };
+        let path = dir.join(format!("{}-timeline.svg", self.plan_id));
+        write_svg(&path, &svg)?;
+        self.timeline = Some(path.clone());
+        Ok(Some(path))
+    }
 }
 
-/// The planned structure above the built one, each in the planner's three views.
+fn write_svg(path: &Path, svg: &str) -> std::io::Result<()> {
+    if let Some(dir) = path.parent() {
+        std::fs::create_dir_all(dir)?;
+    }
+    write_atomic(path, svg.as_bytes())
+}
+
+/// The planned structure (left) beside the built one (right), at one scale, each in the
+/// planner's three views.
 pub fn picture(scene: &Scene, plan: &Plan, built: Option<&Plan>, standing: Option<&Standing>) -> String {
-    const TITLE: f64 = 28.0;
-    let planned = render::render(scene, plan);
-    let (width, height) = size_of(&planned);
-    let mut panels = vec![(format!("planned: plan {} for scene `{}`", plan.id(), scene.name), planned)];
-    if let Some(b) = built {
-        let verdict = match standing {
-            Some(Standing::Stands) => "stands".to_string(),
-            Some(Standing::Falls(why)) => format!("FALLS: {why}"),
-            Some(Standing::NotJudged(why)) => format!("not judged: {why}"),
-            None => String::new(),
-        };
-        // The built poses make another plan id; the footer names the plan that was built.
-        let panel = render::render(scene, b)
-            .replace(&format!("plan {}:", b.id()), &format!("as built for plan {}:", plan.id()));
-        panels.push((format!("built: the simulated robot's world ({verdict})"), panel));
-    }
-    let total = panels.len() as f64 * (height + TITLE);
-    let mut svg = String::new();
-    let _ = writeln!(
-        svg,
-        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{width}" height="{total}" viewBox="0 0 {width} {total}" font-family="sans-serif" font-size="13">"#
-    );
-    let _ = writeln!(svg, r#"<rect width="100%" height="100%" fill="white"/>"#);
-    for (k, (title, panel)) in panels.iter().enumerate() {
-        let y = k as f64 * (height + TITLE);
-        let _ = writeln!(svg, r#"<text x="24" y="{}" font-weight="bold">{}</text>"#, y + 19.0, escape(title));
-        // The panel is a complete SVG; nested, it is placed by x and y.
-        let _ =
-            writeln!(svg, "{}", panel.trim_end().replacen("<svg ", &format!(r#"<svg x="0" y="{}" "#, y + TITLE), 1));
-    }
-    svg.push_str("</svg>\n");
-    svg
-}
-
-/// The width and height attributes of an SVG's root element.
-fn size_of(svg: &str) -> (f64, f64) {
-    let attr = |name: &str| {
-        let key = format!(r#" {name}=""#);
-        let start = svg.find(&key)? + key.len();
-        svg[start..].split('"').next()?.parse::<f64>().ok()
+    let mut title = vec!["planned".to_string(), format!("plan {} for scene `{}`", plan.id(), scene.name)];
+    let verdict = match standing {
+        Some(Standing::Stands) => "stands".to_string(),
+        Some(Standing::Falls(why)) => format!("FALLS: {why}"),
+        Some(Standing::NotJudged(why)) => format!("not judged: {why}"),
+        None => "not judged".to_string(),
     };
-    (attr("width").unwrap_or(960.0), attr("height").unwrap_or(380.0))
-}
-
-fn escape(text: &str) -> String {
-    text.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;")
+    let panels = match built {
+        Some(b) => vec![
+            Panel::planned(scene, plan).titled(title),
+            Panel::built(scene, plan, b)
+                .titled(vec!["built".into(), format!("the simulated robot's world: {verdict}")]),
+        ],
+        // A lone plan has its views in a row.
+        None => {
+            title.push(match standing {
+                Some(_) => format!("built: not drawn, the simulated world misses primitives ({verdict})"),
+                None => "built: not observed (a real robot)".to_string(),
+            });
+            vec![Panel::planned(scene, plan).titled(title)]
+        }
+    };
+    render::compose(scene, &panels)
 }
 
 #[cfg(test)]
@@ -364,6 +389,12 @@ mod tests {
     #![allow(clippy::unwrap_used)] // a test that cannot unwrap has failed
 
     use super::*;
+
+    /// Motion's report on the first phase of `plan`'s first step.
+    fn report(plan: ContentId, outcome: Outcome) -> Execution {
+        let phase = copycell_model::Phase::ApproachPick;
+        Execution { plan_id: plan, step_index: 0, step_count: 1, phase, outcome, detail: String::new() }
+    }
 
     #[test]
     fn recent_builds_keep_their_first_stamps_and_only_a_few_are_kept() {
@@ -378,8 +409,8 @@ mod tests {
         t.scene(scene.clone(), 999_000_000);
         t.plan(id, plan.clone(), 321_000_000);
         assert_eq!(t.latency(id), None, "no command yet");
-        t.command_started(id, 400_000_000);
-        t.command_started(id, 900_000_000);
+        t.execution(&report(id, Outcome::Started), 400_000_000);
+        t.execution(&report(id, Outcome::Started), 900_000_000);
         assert_eq!(t.build(id), Some((plan.clone(), scene.clone())));
         let l = t.latency(id).unwrap();
         assert_eq!(
@@ -446,13 +477,33 @@ mod tests {
     }
 
     #[test]
-    fn the_picture_nests_both_panels() {
+    fn the_picture_has_the_plan_left_of_what_was_built_and_the_summary_names_both_pictures() {
         let a = copycell_planner::suite::paper_structures().swap_remove(0);
-        let (plan, _) = copycell_planner::solve(&a.synth.scene, &Settings::default(), &mut || false).unwrap();
-        let svg = picture(&a.synth.scene, &plan, Some(&plan), Some(&Standing::Stands));
-        assert_eq!(svg.matches("<svg ").count(), 3, "the outer SVG and two panels");
-        assert_eq!(svg.matches("</svg>").count(), 3);
-        assert!(svg.contains("built: the simulated robot's world (stands)"));
-        assert_eq!(size_of(&render::render(&a.synth.scene, &plan)), (960.0, 380.0));
+        let scene = &a.synth.scene;
+        let (plan, _) = copycell_planner::solve(scene, &Settings::default(), &mut || false).unwrap();
+        let svg = picture(scene, &plan, Some(&plan), Some(&Standing::Stands));
+        assert_eq!(svg.matches("<svg ").count(), 1);
+        assert!(svg.contains("the simulated robot's world: stands"), "{svg}");
+        let (planned, built) = (svg.find(">planned</text>").unwrap(), svg.find(">built</text>").unwrap());
+        assert!(planned < built && svg[built - 80..built].contains(r#"<text x="340""#), "built is the right column");
+        let alone = picture(scene, &plan, None, None);
+        assert!(alone.contains("built: not observed") && !alone.contains(">built</text>"));
+
+        let dir = std::env::temp_dir().join(format!("copycell-summary-{}", std::process::id()));
+        let mut summary = BuildSummary::new(plan.id(), scene, plan.clone(), None);
+        summary.write_picture(scene, &dir).unwrap();
+        let mut recent = Recent::default();
+        recent.execution(&report(plan.id(), Outcome::Started), 5_000_000);
+        recent.execution(&report(plan.id(), Outcome::Completed), 905_000_000);
+        let written = summary.write_timeline(&recent.timeline.marks(plan.id()), &dir).unwrap().unwrap();
+        assert!(
+            std::fs::read_to_string(&written)
+                .unwrap()
+                .contains(&format!("step 1: {} {}", plan.steps[0].object, plan.steps[0].type_name))
+        );
+        let text = summary.lines().join("\n");
+        assert!(text.contains(&format!("picture: {}", dir.join(format!("{}.svg", plan.id())).display())), "{text}");
+        assert!(text.contains(&format!("timeline: {}", written.display())), "{text}");
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 }
