@@ -1,6 +1,6 @@
 //! `mock-robot run`: the cell's robot side without a robot. It reads commands on
 //! `cell/robot/command`, runs the simulation at `[robot] time_scale` times real time, and
-//! publishes `cell/robot/state` at 125 Hz. Before each build's first command it lays out the
+//! publishes `cell/robot/state` at 125 Hz (`--state-hz`). Before each build's first command it lays out the
 //! primitives of the build motion stored, as the cell's operator would.
 
 use std::path::PathBuf;
@@ -45,21 +45,28 @@ enum Command {
         /// Publish every state message this many milliseconds late.
         #[arg(long, default_value_t = 0)]
         delay_state_ms: u64,
+        /// Publish the state this often (Hz): 125 as a CB3, 500 as an e-Series.
+        #[arg(long, default_value_t = 125.0)]
+        state_hz: f64,
     },
 }
 
-/// The state is published this often (real time): a CB3's rate.
-const STATE_PERIOD: Duration = Duration::from_millis(8);
 /// While the arm moves, the world file (with the arm's state) is written this often (s of
 /// simulated time).
 const ARM_SAVE_S: f64 = 0.05;
 
 fn main() -> ExitCode {
-    let Command::Run { config, time_scale, protective_stop_at, drop_state, delay_state_ms } = Cli::parse().command;
+    let Command::Run { config, time_scale, protective_stop_at, drop_state, delay_state_ms, state_hz } =
+        Cli::parse().command;
     if !(0.0..=1.0).contains(&drop_state) {
         eprintln!("error: --drop-state {drop_state} must lie in [0, 1]");
         return ExitCode::from(exit::BAD_INPUT);
     }
+    if !(1.0..=1000.0).contains(&state_hz) {
+        eprintln!("error: --state-hz {state_hz} must lie in [1, 1000]");
+        return ExitCode::from(exit::BAD_INPUT);
+    }
+    let state_period = Duration::from_secs_f64(1.0 / state_hz);
     let state_faults = StateFaults::new(drop_state, Duration::from_millis(delay_state_ms));
     let config = match load_config(&config) {
         Ok(c) => c,
@@ -92,7 +99,7 @@ fn main() -> ExitCode {
         config.robot.model,
         world_file.display()
     );
-    match serve(&mut sim, layout, state_faults, &ice, scale, &world_file) {
+    match serve(&mut sim, layout, state_faults, &ice, scale, state_period, &world_file) {
         Ok(()) => ExitCode::from(exit::OK),
         Err(e) => {
             tracing::error!("{e}");
@@ -117,6 +124,7 @@ fn serve(
     mut faults: StateFaults,
     ice: &IceoryxConfig,
     scale: f64,
+    state_period: Duration,
     world_file: &std::path::Path,
 ) -> Result<(), TransportError> {
     let node = CellNode::new("mock-robot", ice, SignalHandling::Iceoryx2)?;
@@ -126,7 +134,7 @@ fn serve(
     let waitset = node.waitset()?;
     let _command_guard = waitset.attach_notification(commands.listener())?;
     let control_guard = waitset.attach_notification(control.listener())?;
-    let tick = waitset.attach_interval(STATE_PERIOD)?;
+    let tick = waitset.attach_interval(state_period)?;
     let mut last = Instant::now();
     // The simulated time of the last save of the world.
     let mut saved = 0.0;

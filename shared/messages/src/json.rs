@@ -147,4 +147,30 @@ mod tests {
         let doc: serde_json::Value = serde_json::from_slice(&schema::<SceneMsg>()).unwrap();
         assert_eq!(doc["properties"]["layout"]["type"], "array");
     }
+
+    /// What any input must give: a refusal, or a message whose JSON reads back the same.
+    fn refused_or_exact<M: Message>(bytes: &[u8]) {
+        if let Ok(m) = from_json::<M>(bytes) {
+            round_trip(&*m);
+        }
+    }
+
+    proptest::proptest! {
+        #[test]
+        fn arbitrary_bytes_are_refused_or_read_back_exactly(bytes in proptest::collection::vec(0u8..=255, 0..512)) {
+            refused_or_exact::<SceneMsg>(&bytes);
+            refused_or_exact::<RobotStateMsg>(&bytes);
+        }
+
+        #[test]
+        fn a_changed_or_cut_message_is_refused_or_read_back_exactly(at in 0usize..4096, byte in 0u8..=255, cut in proptest::bool::ANY) {
+            let s = scene(4, true);
+            let mut msg = zeroed::<SceneMsg>();
+            msg.fill(&s, s.id()).unwrap();
+            let mut json = to_json(&*msg);
+            let at = at % json.len();
+            if cut { json.truncate(at) } else { json[at] = byte }
+            refused_or_exact::<SceneMsg>(&json);
+        }
+    }
 }

@@ -95,6 +95,12 @@ fn configs(path: &Path) -> Result<(CellConfig, IceoryxConfig), ExitCode> {
     Ok((config, ice))
 }
 
+/// Prints `text` to stdout; a closed pipe (`| head`) is not an error.
+fn say(text: &str) {
+    use std::io::Write;
+    let _ = std::io::stdout().lock().write_all(text.as_bytes());
+}
+
 /// A tool's node, or exit 1.
 fn tool_node(name: &str, ice: &IceoryxConfig) -> Result<CellNode, ExitCode> {
     CellNode::new(name, ice, SignalHandling::Own).map_err(|e| {
@@ -141,9 +147,9 @@ pub fn status(args: &StatusArgs) -> ExitCode {
     let status = observer.snapshot(window);
     leave(observer, &ice);
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&status).unwrap_or_default());
+        say(&(serde_json::to_string_pretty(&status).unwrap_or_default() + "\n"));
     } else {
-        print!("{}", status.text());
+        say(&status.text());
     }
     ExitCode::from(if status.cell_running { exit::OK } else { exit::NOT_RUNNING })
 }
@@ -223,11 +229,16 @@ fn tape(node: &CellNode, recorder: &mut Recorder, stop: &dyn Fn() -> bool) -> Re
     let mut taps: Vec<(&str, Option<AnyTap>)> = NAMES.iter().map(|n| (*n, None)).collect();
     let mut retried: Option<Instant> = None;
     while !stop() {
-        if retried.is_none_or(|t| t.elapsed() >= Duration::from_millis(500)) {
+        // A channel the cell has not opened yet is looked for often: a build can start
+        // within a second of the cell.
+        if taps.iter().any(|(_, t)| t.is_none()) && retried.is_none_or(|t| t.elapsed() >= Duration::from_millis(20)) {
             for (name, tap) in taps.iter_mut().filter(|(_, t)| t.is_none()) {
                 match AnyTap::open(node, name) {
-                    Some(Ok(t)) => *tap = Some(t),
-                    Some(Err(e)) if retried.is_none() => tracing::warn!("{e}; trying again while recording"),
+                    Some(Ok(t)) => {
+                        eprintln!("recording {name}");
+                        *tap = Some(t);
+                    }
+                    Some(Err(e)) if retried.is_none() => eprintln!("{e}; waiting for it"),
                     _ => {}
                 }
             }
@@ -260,20 +271,16 @@ fn check(path: &Path) -> ExitCode {
         }
     };
     let lost: u64 = report.values().map(|c| c.lost).sum();
-    println!("{}:", path.display());
+    let mut text = format!("{}:\n", path.display());
     for (channel, c) in &report {
-        println!(
-            "  {channel:<20} {:>8} messages from {} sender(s): {} lost, {} out of order",
+        text += &format!(
+            "  {channel:<20} {:>8} messages from {} sender(s): {} lost, {} out of order\n",
             c.messages, c.senders, c.lost, c.out_of_order
         );
     }
-    if lost == 0 {
-        println!("no message lost");
-        ExitCode::from(exit::OK)
-    } else {
-        println!("{lost} messages lost");
-        ExitCode::from(exit::FAILED)
-    }
+    text += &if lost == 0 { "no message lost\n".to_string() } else { format!("{lost} messages lost\n") };
+    say(&text);
+    ExitCode::from(if lost == 0 { exit::OK } else { exit::FAILED })
 }
 
 pub fn replay(args: &ReplayArgs) -> ExitCode {

@@ -144,9 +144,14 @@ pub struct Recorded {
 /// Reads every message of a recording, in file order.
 pub fn read(path: &Path) -> Result<Vec<Recorded>, RecordingError> {
     let bytes = std::fs::read(path).map_err(|source| RecordingError::Io { path: path.into(), source })?;
+    parse(path, &bytes)
+}
+
+/// The messages of a recording's bytes (`path` names it in errors).
+pub fn parse(path: &Path, bytes: &[u8]) -> Result<Vec<Recorded>, RecordingError> {
     let mcap_error = |source| RecordingError::Mcap { path: path.into(), source };
     let mut out = Vec::new();
-    for message in mcap::MessageStream::new(&bytes).map_err(mcap_error)? {
+    for message in mcap::MessageStream::new(bytes).map_err(mcap_error)? {
         let m = message.map_err(mcap_error)?;
         out.push(Recorded {
             channel: m.channel.topic.clone(),
@@ -187,9 +192,14 @@ pub struct ChannelCheck {
 /// Checks from the sequence numbers that no message was lost: per channel and sender, the
 /// recorded sequence numbers must run without gaps.
 pub fn check(path: &Path) -> Result<BTreeMap<String, ChannelCheck>, RecordingError> {
+    check_messages(path, &read(path)?)
+}
+
+/// [`check`] on messages read already.
+pub fn check_messages(path: &Path, messages: &[Recorded]) -> Result<BTreeMap<String, ChannelCheck>, RecordingError> {
     let mut last: HashMap<(String, u64), u64> = HashMap::new();
     let mut report: BTreeMap<String, ChannelCheck> = BTreeMap::new();
-    for (index, m) in read(path)?.iter().enumerate() {
+    for (index, m) in messages.iter().enumerate() {
         let h = header_of(path, index, m)?;
         let entry = report.entry(m.channel.clone()).or_default();
         entry.messages += 1;
@@ -254,5 +264,28 @@ mod tests {
         let e = check(&path).unwrap_err();
         assert!(e.to_string().contains("run.mcap: not a readable MCAP file"), "{e}");
         std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    proptest::proptest! {
+        /// A recording changed or cut anywhere is refused with its name, or reads (and checks).
+        #[test]
+        fn a_damaged_recording_is_refused_or_read(at in 0usize..100_000, byte in 0u8..=255, cut in proptest::bool::ANY) {
+            let dir = std::env::temp_dir().join(format!("copycell-damaged-{}-{at}-{byte}", std::process::id()));
+            std::fs::create_dir_all(&dir).unwrap();
+            let path = dir.join("run.mcap");
+            let mut rec = Recorder::create(&path).unwrap();
+            for s in 1..20 {
+                rec.write(&arrival("cell/robot/state", AnyMessage::State(&state(s, 3)))).unwrap();
+            }
+            rec.finish().unwrap();
+            let mut bytes = std::fs::read(&path).unwrap();
+            std::fs::remove_dir_all(&dir).unwrap();
+            let at = at % bytes.len();
+            if cut { bytes.truncate(at) } else { bytes[at] = byte }
+            match parse(&path, &bytes) {
+                Ok(messages) => drop(check_messages(&path, &messages)),
+                Err(e) => proptest::prop_assert!(e.to_string().contains("run.mcap"), "{e}"),
+            }
+        }
     }
 }

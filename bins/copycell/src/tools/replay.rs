@@ -1,5 +1,6 @@
 //! `copycell replay`: publishes a recording's channels again, with their original timing
-//! (scaled by `--speed`), so that the rest of the cell can run against them.
+//! (scaled by `--speed`), so that the rest of the cell can run against them. The timing is
+//! the messages' publish times (their header stamps), not when the recorder received them.
 //!
 //! Each message is published with a fresh header, as a new sender would. After the last
 //! message the publishers stay a while (`hold`), so that a reader that starts late still gets
@@ -56,8 +57,10 @@ pub fn select(path: &Path, settings: &ReplaySettings) -> Result<Vec<Recorded>, R
     }
     let mut messages: Vec<Recorded> =
         read(path)?.into_iter().filter(|m| settings.only.is_empty() || settings.only.contains(&m.channel)).collect();
-    // A stable sort: messages received at the same time keep their recorded order.
-    messages.sort_by_key(|m| m.log_time_ns);
+    // In the order they were first published (a tap that opened late received a channel's
+    // latest message from its history, later than it was sent); a stable sort, so messages
+    // stamped alike keep their recorded order.
+    messages.sort_by_key(|m| m.publish_time_ns);
     Ok(messages)
 }
 
@@ -79,7 +82,7 @@ pub fn replay(
     }
     let mut done = Replayed::default();
     let start = Instant::now();
-    let first = messages.first().map_or(0, |m| m.log_time_ns);
+    let first = messages.first().map_or(0, |m| m.publish_time_ns);
     let maintain = |publishers: &mut BTreeMap<String, AnyPublisher>| {
         for p in publishers.values_mut() {
             if let Err(e) = p.maintain() {
@@ -89,7 +92,7 @@ pub fn replay(
     };
     let mut maintained = Instant::now();
     for (index, m) in messages.iter().enumerate() {
-        let due = start + Duration::from_secs_f64((m.log_time_ns - first) as f64 / 1e9 / settings.speed);
+        let due = start + Duration::from_secs_f64((m.publish_time_ns - first) as f64 / 1e9 / settings.speed);
         while Instant::now() < due {
             if stop() {
                 return Ok(done);
