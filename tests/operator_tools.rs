@@ -221,6 +221,15 @@ fn recording_a_500_hz_state_stream_loses_nothing_and_exports_as_a_table() {
     let first: Vec<&str> = rows.next().unwrap().split(',').collect();
     assert!((first[q1].parse::<f64>().unwrap() + std::f64::consts::FRAC_PI_2).abs() < 1e-6, "home q1 = -90°");
 
+    // Replay never mixes with a live sender, nor sends commands unasked.
+    let config = cell.config_path.to_str().unwrap();
+    let (code, _, err) = tool(&cell, &["replay", out_s, "--only", "cell/robot/state", "--config", config]);
+    assert_eq!(code, 1, "{err}");
+    assert!(err.contains("cell/robot/state: 1 publisher(s) of the cell publish on it already"), "{err}");
+    let (code, _, err) = tool(&cell, &["replay", out_s, "--only", "cell/robot/command", "--config", config]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("replayed commands would move the arm"), "{err}");
+
     // Bad input names the file and exits 2.
     std::fs::write(&csv, "not an mcap").unwrap();
     let (code, _, err) = tool(&cell, &["record", "--check", csv.to_str().unwrap()]);

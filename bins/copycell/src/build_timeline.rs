@@ -40,6 +40,12 @@ impl Timeline {
             self.plan = Some(e.plan_id);
             self.marks.clear();
         }
+        // A step index no plan can have (a corrupt or foreign report) would make a chart
+        // of billions of rows: it is not kept.
+        if e.step_index as usize >= copycell_messages::MAX_STEPS {
+            tracing::warn!("cell/execution: step index {} is beyond any plan's steps; not charted", e.step_index);
+            return;
+        }
         if self.marks.len() == MARKS {
             self.marks.pop_front();
         }

@@ -38,7 +38,7 @@ pub struct RobotCommandMsg {
     pub gripper_force_n: f64,
     /// Unused slots (all zero) are left out of the JSON form.
     #[serde(with = "crate::json::trimmed")]
-    #[schemars(with = "Vec<KnotMsg>")]
+    #[schemars(with = "Vec<KnotMsg>", length(max = MAX_KNOTS))]
     pub knots: [KnotMsg; MAX_KNOTS],
 }
 

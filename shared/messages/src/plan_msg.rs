@@ -52,11 +52,11 @@ pub struct PlanMsg {
     pub reserved: u32,
     /// Unused slots (all zero) are left out of the JSON form.
     #[serde(with = "crate::json::trimmed")]
-    #[schemars(with = "Vec<u32>")]
+    #[schemars(with = "Vec<u32>", length(max = MAX_DETECTIONS))]
     pub unmatched_detections: [u32; MAX_DETECTIONS],
     /// Unused slots (all zero) are left out of the JSON form.
     #[serde(with = "crate::json::trimmed")]
-    #[schemars(with = "Vec<StepMsg>")]
+    #[schemars(with = "Vec<StepMsg>", length(max = MAX_STEPS))]
     pub steps: [StepMsg; MAX_STEPS],
 }
 

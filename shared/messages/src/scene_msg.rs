@@ -72,15 +72,15 @@ pub struct SceneMsg {
     pub camera: CameraMsg,
     /// Unused slots (all zero) are left out of the JSON form.
     #[serde(with = "crate::json::trimmed")]
-    #[schemars(with = "Vec<LibraryEntryMsg>")]
+    #[schemars(with = "Vec<LibraryEntryMsg>", length(max = MAX_LIBRARY))]
     pub library: [LibraryEntryMsg; MAX_LIBRARY],
     /// Unused slots (all zero) are left out of the JSON form.
     #[serde(with = "crate::json::trimmed")]
-    #[schemars(with = "Vec<LayoutMsg>")]
+    #[schemars(with = "Vec<LayoutMsg>", length(max = MAX_LAYOUT))]
     pub layout: [LayoutMsg; MAX_LAYOUT],
     /// Unused slots (all zero) are left out of the JSON form.
     #[serde(with = "crate::json::trimmed")]
-    #[schemars(with = "Vec<DetectionMsg>")]
+    #[schemars(with = "Vec<DetectionMsg>", length(max = MAX_DETECTIONS))]
     pub target: [DetectionMsg; MAX_DETECTIONS],
 }
 

@@ -38,7 +38,7 @@ pub struct SupervisorMsg {
     pub reserved: u32,
     /// Unused slots (all zero) are left out of the JSON form.
     #[serde(with = "crate::json::trimmed")]
-    #[schemars(with = "Vec<ProcessMsg>")]
+    #[schemars(with = "Vec<ProcessMsg>", length(max = MAX_PROCESSES))]
     pub processes: [ProcessMsg; MAX_PROCESSES],
 }
 

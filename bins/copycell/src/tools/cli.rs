@@ -9,7 +9,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use clap::Args;
-use copycell_config::CellConfig;
+use copycell_config::{Backend, CellConfig};
 use copycell_process::{default_config_path, exit, init_logging, load_config};
 use copycell_transport::channels::NAMES;
 use copycell_transport::{CellNode, IceoryxConfig, SignalHandling, cleanup, iceoryx2_config};
@@ -68,6 +68,9 @@ pub struct ReplayArgs {
     /// Keep the publishers (and each channel's latest message) this long after the last one.
     #[arg(long, default_value_t = 2.0)]
     pub hold_s: f64,
+    /// Replay cell/robot/command as well (name it in --only); never with a real robot.
+    #[arg(long)]
+    pub allow_commands: bool,
 }
 
 #[derive(Args)]
@@ -95,6 +98,10 @@ fn configs(path: &Path) -> Result<(CellConfig, IceoryxConfig), ExitCode> {
     Ok((config, ice))
 }
 
+/// How often `status` and `record` read the taps (the latency they measure is at most this
+/// much high).
+const POLL: Duration = Duration::from_millis(1);
+
 /// Prints `text` to stdout; a closed pipe (`| head`) is not an error.
 fn say(text: &str) {
     use std::io::Write;
@@ -119,10 +126,19 @@ fn stop_flag() -> Arc<AtomicBool> {
     stop
 }
 
-/// Drops a tool's node and, if nothing of the cell runs, the shared memory it made.
-fn leave<T>(node: T, ice: &IceoryxConfig) {
+/// Whether nothing of the cell instance runs (no node of its prefix is alive).
+fn instance_down(ice: &IceoryxConfig) -> bool {
+    cleanup::alive_nodes(ice).is_empty()
+}
+
+/// Drops a tool's node. If nothing of the instance ran when the tool started (`was_down`),
+/// the shared memory the tool made is removed too, unless something started since; a tool
+/// never removes a running cell's files.
+fn leave<T>(node: T, ice: &IceoryxConfig, was_down: bool) {
     drop(node);
-    let _ = cleanup::remove_if_unused(ice);
+    if was_down {
+        let _ = cleanup::remove_if_unused(ice);
+    }
 }
 
 pub fn status(args: &StatusArgs) -> ExitCode {
@@ -131,6 +147,7 @@ pub fn status(args: &StatusArgs) -> ExitCode {
         Ok(c) => c,
         Err(code) => return code,
     };
+    let was_down = instance_down(&ice);
     let mut observer = match Observer::open(&ice, config.prefix.as_str(), "copycell-status") {
         Ok(o) => o,
         Err(e) => {
@@ -142,10 +159,10 @@ pub fn status(args: &StatusArgs) -> ExitCode {
     let end = Instant::now() + window;
     while Instant::now() < end {
         observer.poll(window);
-        std::thread::sleep(Duration::from_micros(200));
+        std::thread::sleep(POLL);
     }
     let status = observer.snapshot(window);
-    leave(observer, &ice);
+    leave(observer, &ice, was_down);
     if args.json {
         say(&(serde_json::to_string_pretty(&status).unwrap_or_default() + "\n"));
     } else {
@@ -160,12 +177,13 @@ pub fn top(args: &TopArgs) -> ExitCode {
         Ok(c) => c,
         Err(code) => return code,
     };
+    let was_down = instance_down(&ice);
     let result = Observer::open(&ice, config.prefix.as_str(), "copycell-top")
         .map_err(|e| e.to_string())
         .and_then(|mut o| top::run(&mut o).map(|()| o).map_err(|e| format!("the terminal: {e}")));
     match result {
         Ok(observer) => {
-            leave(observer, &ice);
+            leave(observer, &ice, was_down);
             ExitCode::from(exit::OK)
         }
         Err(e) => {
@@ -181,8 +199,8 @@ pub fn record(args: &RecordArgs) -> ExitCode {
         return check(path);
     }
     let Some(out) = &args.out else { return ExitCode::from(exit::BAD_INPUT) };
-    if let Some(d) = args.duration_s.filter(|d| !(d.is_finite() && *d > 0.0)) {
-        eprintln!("error: --duration-s {d} must be greater than 0");
+    if let Some(d) = args.duration_s.filter(|d| !(*d > 0.0 && *d <= 1e7)) {
+        eprintln!("error: --duration-s {d} must lie in (0, 10 000 000]");
         return ExitCode::from(exit::BAD_INPUT);
     }
     let (_, ice) = match configs(&args.config) {
@@ -196,6 +214,7 @@ pub fn record(args: &RecordArgs) -> ExitCode {
             return ExitCode::from(exit::BAD_INPUT);
         }
     };
+    let was_down = instance_down(&ice);
     let node = match tool_node("copycell-record", &ice) {
         Ok(n) => n,
         Err(code) => return code,
@@ -205,7 +224,11 @@ pub fn record(args: &RecordArgs) -> ExitCode {
     eprintln!("recording every channel into {} (Ctrl-C stops)", out.display());
     let taped =
         tape(&node, &mut recorder, &|| stop.load(Ordering::SeqCst) || until.is_some_and(|u| Instant::now() >= u));
-    leave(node, &ice);
+    leave(node, &ice, was_down);
+    let non_finite: u64 = recorder.non_finite().values().sum();
+    if non_finite > 0 {
+        eprintln!("warning: {non_finite} messages held a NaN or an infinity, written as null (replay refuses them)");
+    }
     let result = taped.and_then(|()| recorder.finish());
     match result {
         Ok(counts) => {
@@ -228,7 +251,9 @@ pub fn record(args: &RecordArgs) -> ExitCode {
 fn tape(node: &CellNode, recorder: &mut Recorder, stop: &dyn Fn() -> bool) -> Result<(), RecordingError> {
     let mut taps: Vec<(&str, Option<AnyTap>)> = NAMES.iter().map(|n| (*n, None)).collect();
     let mut retried: Option<Instant> = None;
-    while !stop() {
+    loop {
+        // One more pass after the stop, for what is still in the taps' buffers.
+        let stopping = stop();
         // A channel the cell has not opened yet is looked for often: a build can start
         // within a second of the cell.
         if taps.iter().any(|(_, t)| t.is_none()) && retried.is_none_or(|t| t.elapsed() >= Duration::from_millis(20)) {
@@ -257,9 +282,11 @@ fn tape(node: &CellNode, recorder: &mut Recorder, stop: &dyn Fn() -> bool) -> Re
                 return Err(e);
             }
         }
-        std::thread::sleep(Duration::from_millis(1));
+        if stopping {
+            return Ok(());
+        }
+        std::thread::sleep(POLL);
     }
-    Ok(())
 }
 
 fn check(path: &Path) -> ExitCode {
@@ -285,10 +312,16 @@ fn check(path: &Path) -> ExitCode {
 
 pub fn replay(args: &ReplayArgs) -> ExitCode {
     init_logging("copycell", "info");
+    let (config, ice) = match configs(&args.config) {
+        Ok(c) => c,
+        Err(code) => return code,
+    };
     let settings = ReplaySettings {
         only: args.only.clone(),
         speed: args.speed,
-        hold: Duration::from_secs_f64(args.hold_s.clamp(0.0, 3600.0)),
+        hold_s: args.hold_s,
+        allow_commands: args.allow_commands,
+        real_robot: config.robot.backend == Backend::Ur,
     };
     let messages = match replay::select(&args.recording, &settings) {
         Ok(m) => m,
@@ -297,10 +330,7 @@ pub fn replay(args: &ReplayArgs) -> ExitCode {
             return ExitCode::from(exit::BAD_INPUT);
         }
     };
-    let (_, ice) = match configs(&args.config) {
-        Ok(c) => c,
-        Err(code) => return code,
-    };
+    let was_down = instance_down(&ice);
     let node = match tool_node("copycell-replay", &ice) {
         Ok(n) => n,
         Err(code) => return code,
@@ -308,7 +338,7 @@ pub fn replay(args: &ReplayArgs) -> ExitCode {
     let stop = stop_flag();
     eprintln!("replaying {} messages of {} at {}× speed", messages.len(), args.recording.display(), args.speed);
     let result = replay::replay(&node, &args.recording, &messages, &settings, &|| stop.load(Ordering::SeqCst));
-    leave(node, &ice);
+    leave(node, &ice, was_down);
     match result {
         Ok(done) => {
             for (channel, n) in &done.published {
@@ -319,7 +349,12 @@ pub fn replay(args: &ReplayArgs) -> ExitCode {
             }
             ExitCode::from(exit::OK)
         }
-        Err(ReplayError::Transport(e)) => {
+        Err(
+            e @ (ReplayError::Transport(_)
+            | ReplayError::Live { .. }
+            | ReplayError::Unknown { .. }
+            | ReplayError::BridgeRunning),
+        ) => {
             eprintln!("error: {e}");
             ExitCode::from(exit::FAILED)
         }
@@ -341,13 +376,19 @@ pub fn export(args: &ExportArgs) -> ExitCode {
                 std::io::Write::flush(&mut w)?;
                 Ok(n)
             }),
-        None => export::csv(&args.recording, &args.channel, &mut std::io::stdout().lock()),
+        None => {
+            let mut w = std::io::BufWriter::new(std::io::stdout().lock());
+            export::csv(&args.recording, &args.channel, &mut w)
+                .and_then(|n| Ok(std::io::Write::flush(&mut w).map(|()| n)?))
+        }
     };
     match written {
         Ok(rows) => {
             eprintln!("{rows} rows of {}", args.channel);
             ExitCode::from(exit::OK)
         }
+        // A reader that stops early (`| head`) is not an error.
+        Err(export::ExportError::Write(e)) if e.kind() == std::io::ErrorKind::BrokenPipe => ExitCode::from(exit::OK),
         Err(e @ export::ExportError::Write(_)) => {
             eprintln!("error: {e}");
             ExitCode::from(exit::FAILED)

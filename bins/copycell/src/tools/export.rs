@@ -2,7 +2,7 @@
 //! plot is one command away. Columns are the log time, the publish time, then every field of
 //! the message's JSON form flattened (`q.0` … `q.5`, `header.sequence`, `tcp.position.2`).
 
-use std::collections::BTreeMap;
+use std::collections::{HashMap, HashSet};
 use std::io::Write;
 use std::path::Path;
 
@@ -32,7 +32,7 @@ pub fn csv(path: &Path, channel: &str, out: &mut dyn Write) -> Result<usize, Exp
             index,
             reason: e.to_string(),
         })?;
-        let mut fields = BTreeMap::new();
+        let mut fields = Vec::new();
         flatten(String::new(), &value, &mut fields);
         rows.push((m.log_time_ns, m.publish_time_ns, fields));
     }
@@ -45,13 +45,15 @@ pub fn csv(path: &Path, channel: &str, out: &mut dyn Write) -> Result<usize, Exp
     // Every column any row has (arrays whose unused slots are left out vary in length), in
     // the order of the first row that has it.
     let mut columns: Vec<String> = Vec::new();
+    let mut known = HashSet::new();
     for (_, _, fields) in &rows {
-        for key in fields.keys() {
-            if !columns.contains(key) {
+        for (key, _) in fields {
+            if known.insert(key.clone()) {
                 columns.push(key.clone());
             }
         }
     }
+    let rows: Vec<_> = rows.into_iter().map(|(l, p, f)| (l, p, f.into_iter().collect::<HashMap<_, _>>())).collect();
     let mut header = vec!["log_time_ns".to_string(), "publish_time_ns".to_string()];
     header.extend(columns.iter().cloned());
     writeln!(out, "{}", header.iter().map(|h| escape(h)).collect::<Vec<_>>().join(","))?;
@@ -66,21 +68,16 @@ pub fn csv(path: &Path, channel: &str, out: &mut dyn Write) -> Result<usize, Exp
     Ok(rows.len())
 }
 
-/// The leaves of `value`, keyed by their dotted paths.
-fn flatten(prefix: String, value: &Value, out: &mut BTreeMap<String, String>) {
+/// The leaves of `value` in order (objects' keys sorted, arrays' entries by index), with
+/// their dotted paths.
+fn flatten(prefix: String, value: &Value, out: &mut Vec<(String, String)>) {
     let join = |key: &str| if prefix.is_empty() { key.to_string() } else { format!("{prefix}.{key}") };
     match value {
         Value::Object(map) => map.iter().for_each(|(k, v)| flatten(join(k), v, out)),
         Value::Array(items) => items.iter().enumerate().for_each(|(k, v)| flatten(join(&k.to_string()), v, out)),
-        Value::String(s) => {
-            out.insert(prefix, s.clone());
-        }
-        Value::Null => {
-            out.insert(prefix, String::new());
-        }
-        other => {
-            out.insert(prefix, other.to_string());
-        }
+        Value::String(s) => out.push((prefix, s.clone())),
+        Value::Null => out.push((prefix, String::new())),
+        other => out.push((prefix, other.to_string())),
     }
 }
 
@@ -95,11 +92,14 @@ mod tests {
 
     #[test]
     fn nested_fields_flatten_to_dotted_columns_and_text_is_quoted() {
-        let v: Value = serde_json::json!({"header": {"sequence": 3}, "q": [0.5, -1.0], "detail": "a, \"b\""});
-        let mut out = BTreeMap::new();
+        let v: Value = serde_json::json!({"header": {"sequence": 3}, "q": (0..12).map(f64::from).collect::<Vec<_>>(), "detail": "a, \"b\""});
+        let mut out = Vec::new();
         flatten(String::new(), &v, &mut out);
-        assert_eq!(out["header.sequence"], "3");
-        assert_eq!(out["q.1"], "-1.0");
-        assert_eq!(escape(&out["detail"]), "\"a, \"\"b\"\"\"");
+        let keys: Vec<&str> = out.iter().map(|(k, _)| k.as_str()).collect();
+        assert_eq!(&keys[..4], ["detail", "header.sequence", "q.0", "q.1"]);
+        assert_eq!(keys[13], "q.11", "entries in index order, not as text");
+        let map: HashMap<_, _> = out.into_iter().collect();
+        assert_eq!(map["q.1"], "1.0");
+        assert_eq!(escape(&map["detail"]), "\"a, \"\"b\"\"\"");
     }
 }

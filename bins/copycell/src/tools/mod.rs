@@ -1,7 +1,8 @@
 //! The operator's tools that look at a running cell without disturbing it:
 //!
 //! - [`status`]: `copycell status [--json]`, one snapshot; [`top`]: the same, live.
-//! - [`recording`]: `copycell record --out run.mcap` and `record --check`.
+//! - [`recording`]: `copycell record --out run.mcap` and `record --check`; [`mcap_read`]
+//!   reads recordings back.
 //! - [`replay`]: `copycell replay run.mcap [--only …] [--speed X]`.
 //! - [`export`]: `copycell export run.mcap --channel … --csv`.
 //!
@@ -11,6 +12,7 @@
 pub mod channels;
 pub mod cli;
 pub mod export;
+pub mod mcap_read;
 pub mod observer;
 pub mod recording;
 pub mod replay;

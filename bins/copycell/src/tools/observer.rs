@@ -162,7 +162,7 @@ impl Latest {
             plan_id: self.plan.as_ref().map(|p| p.id.clone()),
             plan_status: self.plan.as_ref().map(|p| p.status.clone()),
             plan_steps: self.plan.as_ref().map(|p| p.steps),
-            step: e.map(|e| e.step_index + 1),
+            step: e.map(|e| e.step_index.saturating_add(1)),
             step_count: e.map(|e| e.step_count),
             phase: e.map(|e| e.phase.name().into()),
             outcome: e.map(|e| outcome_name(e.outcome).into()),

@@ -15,6 +15,7 @@ use std::time::{SystemTime, UNIX_EPOCH};
 use copycell_messages::{Header, monotonic_ns};
 
 use super::channels::{Arrival, message_type};
+use super::mcap_read;
 
 /// The profile written into recordings' headers.
 pub const PROFILE: &str = "copycell";
@@ -26,8 +27,10 @@ pub const SCHEMA_ENCODING: &str = "jsonschema";
 pub enum RecordingError {
     #[error("{}: {source}", path.display())]
     Io { path: PathBuf, source: std::io::Error },
-    #[error("{}: not a readable MCAP file: {source}", path.display())]
+    #[error("{}: cannot write the recording: {source}", path.display())]
     Mcap { path: PathBuf, source: mcap::McapError },
+    #[error("{}: not a readable MCAP file: {source}", path.display())]
+    Malformed { path: PathBuf, source: super::mcap_read::McapReadError },
     #[error("{}: message {index} on {channel}: {reason}", path.display())]
     Message { path: PathBuf, index: usize, channel: String, reason: String },
     #[error("{channel}: not a channel of the cell")]
@@ -58,11 +61,17 @@ pub struct Recorder {
     channels: HashMap<&'static str, u16>,
     clock: WallClock,
     counts: BTreeMap<&'static str, u64>,
+    non_finite: BTreeMap<&'static str, u64>,
 }
 
 impl Recorder {
+    /// Creates the recording `path`; an existing file is never overwritten.
     pub fn create(path: &Path) -> Result<Recorder, RecordingError> {
-        let file = File::create(path).map_err(|source| RecordingError::Io { path: path.into(), source })?;
+        let file = File::options()
+            .write(true)
+            .create_new(true)
+            .open(path)
+            .map_err(|source| RecordingError::Io { path: path.into(), source })?;
         let writer = mcap::WriteOptions::new()
             .profile(PROFILE)
             .compression(None)
@@ -74,6 +83,7 @@ impl Recorder {
             channels: HashMap::new(),
             clock: WallClock::now(),
             counts: BTreeMap::new(),
+            non_finite: BTreeMap::new(),
         })
     }
 
@@ -115,6 +125,12 @@ impl Recorder {
             publish_time: self.clock.unix_ns(header.stamp_ns),
         };
         let data = arrival.message.to_json();
+        // JSON has no NaN or infinity: serde_json writes them as `null`, the one place a
+        // message's JSON form holds one. Such a message is recorded, counted and said; it
+        // does not read back (replay refuses it).
+        if data.windows(4).any(|w| w == b"null") {
+            *self.non_finite.entry(arrival.channel).or_default() += 1;
+        }
         self.writer.write_to_known_channel(&record, &data).map_err(self.mcap_error())?;
         *self.counts.entry(arrival.channel).or_default() += 1;
         Ok(())
@@ -123,6 +139,11 @@ impl Recorder {
     /// Messages written so far, per channel.
     pub fn counts(&self) -> &BTreeMap<&'static str, u64> {
         &self.counts
+    }
+
+    /// Messages that held a NaN or an infinity (written as `null`), per channel.
+    pub fn non_finite(&self) -> &BTreeMap<&'static str, u64> {
+        &self.non_finite
     }
 
     /// Writes the summary and index and closes the file.
@@ -136,6 +157,9 @@ impl Recorder {
 #[derive(Clone, Debug)]
 pub struct Recorded {
     pub channel: String,
+    /// The channel's message encoding and the recorded schema version (its metadata).
+    pub encoding: String,
+    pub schema_version: Option<u32>,
     pub log_time_ns: u64,
     pub publish_time_ns: u64,
     pub json: Vec<u8>,
@@ -147,19 +171,21 @@ pub fn read(path: &Path) -> Result<Vec<Recorded>, RecordingError> {
     parse(path, &bytes)
 }
 
-/// The messages of a recording's bytes (`path` names it in errors).
+/// The messages of a recording's bytes (`path` names it in errors), read by
+/// [`super::mcap_read`], which checks every length before it allocates.
 pub fn parse(path: &Path, bytes: &[u8]) -> Result<Vec<Recorded>, RecordingError> {
-    let mcap_error = |source| RecordingError::Mcap { path: path.into(), source };
     let mut out = Vec::new();
-    for message in mcap::MessageStream::new(bytes).map_err(mcap_error)? {
-        let m = message.map_err(mcap_error)?;
+    mcap_read::messages(bytes, |m| {
         out.push(Recorded {
             channel: m.channel.topic.clone(),
+            encoding: m.channel.message_encoding.clone(),
+            schema_version: m.channel.metadata.get("schema_version").and_then(|v| v.parse().ok()),
             log_time_ns: m.log_time,
             publish_time_ns: m.publish_time,
-            json: m.data.into_owned(),
-        });
-    }
+            json: m.data.to_vec(),
+        })
+    })
+    .map_err(|source| RecordingError::Malformed { path: path.into(), source })?;
     Ok(out)
 }
 
@@ -236,6 +262,7 @@ mod tests {
     #[test]
     fn a_recording_reads_back_and_its_check_finds_every_gap() {
         let dir = std::env::temp_dir().join(format!("copycell-recording-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
         std::fs::create_dir_all(&dir).unwrap();
         let path = dir.join("run.mcap");
         let mut rec = Recorder::create(&path).unwrap();
@@ -247,17 +274,23 @@ mod tests {
         }
         let e = zeroed_box::<ExecutionMsg>();
         rec.write(&arrival("cell/execution", AnyMessage::Execution(&e))).unwrap();
+        let mut bad = state(9, 7);
+        bad.qd[1] = f64::NAN;
+        rec.write(&arrival("cell/robot/state", AnyMessage::State(&bad))).unwrap();
+        assert_eq!(rec.non_finite()["cell/robot/state"], 1);
         let counts = rec.finish().unwrap();
-        assert_eq!(counts["cell/robot/state"], 7);
+        assert!(Recorder::create(&path).is_err(), "an existing recording is never overwritten");
+        assert_eq!(counts["cell/robot/state"], 8);
 
         let back = read(&path).unwrap();
-        assert_eq!(back.len(), 8);
+        assert_eq!(back.len(), 9);
+        assert_eq!((back[0].encoding.as_str(), back[0].schema_version), ("json", Some(2)));
         assert_eq!(back[2].channel, "cell/robot/state");
         let m = copycell_messages::json::from_json::<RobotStateMsg>(&back[2].json).unwrap();
         assert_eq!((m.header.sequence, m.q[2]), (4, 0.04));
         let report = check(&path).unwrap();
         let s = &report["cell/robot/state"];
-        assert_eq!((s.messages, s.senders, s.lost, s.out_of_order), (7, 2, 3, 0));
+        assert_eq!((s.messages, s.senders, s.lost, s.out_of_order), (8, 2, 3, 0));
         assert_eq!(report["cell/execution"].lost, 0);
 
         std::fs::write(&path, b"not mcap").unwrap();
@@ -266,11 +299,22 @@ mod tests {
         std::fs::remove_dir_all(&dir).unwrap();
     }
 
+    #[test]
+    fn a_record_length_past_the_end_is_refused_not_overflowed() {
+        // The `recordings` fuzz target's first crash of `mcap::MessageStream`: the magic, then
+        // a record of opcode 0xff claiming u64::MAX bytes.
+        let mut bytes = b"\x89MCAP0\r\n".to_vec();
+        bytes.extend([0xff; 26]);
+        let e = parse(Path::new("crash.mcap"), &bytes).unwrap_err();
+        assert!(e.to_string().starts_with("crash.mcap: not a readable MCAP file"), "{e}");
+    }
+
     proptest::proptest! {
         /// A recording changed or cut anywhere is refused with its name, or reads (and checks).
         #[test]
         fn a_damaged_recording_is_refused_or_read(at in 0usize..100_000, byte in 0u8..=255, cut in proptest::bool::ANY) {
             let dir = std::env::temp_dir().join(format!("copycell-damaged-{}-{at}-{byte}", std::process::id()));
+            let _ = std::fs::remove_dir_all(&dir);
             std::fs::create_dir_all(&dir).unwrap();
             let path = dir.join("run.mcap");
             let mut rec = Recorder::create(&path).unwrap();

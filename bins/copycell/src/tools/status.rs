@@ -97,6 +97,9 @@ impl Status {
         if self.processes.is_empty() {
             let _ = writeln!(out, "  (no process table on cell/supervisor)");
         } else {
+            if !self.cell_running {
+                let _ = writeln!(out, "  (the last table the supervisor published; it is not running now)");
+            }
             for row in process_rows(&self.processes) {
                 let _ = writeln!(out, "  {row}");
             }
