@@ -93,7 +93,7 @@ struct ControlArgs {
     timeout_ms: u64,
 }
 
-/// The supervisor's node name; operator commands use other names.
+// The supervisor's node name; operator commands and tools use other names.
 use tools::observer::SUPERVISOR_NODE;
 
 fn main() -> ExitCode {
