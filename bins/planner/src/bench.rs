@@ -11,6 +11,7 @@ use std::time::Instant;
 
 use copycell_model::Plan;
 
+use crate::fidelity::{Fidelity, TOLERANCE_M, fidelity};
 use crate::plan_output::solve;
 use crate::positions;
 use crate::problem::Problem;
@@ -29,6 +30,8 @@ pub struct Run {
     pub time_ms: f64,
     pub reward_per_rollout: f64,
     pub failure: Option<String>,
+    /// What the plan recovers of the ground truth ([`crate::fidelity`]).
+    pub fidelity: Fidelity,
 }
 
 /// Plans `scene` once and judges the plan by the same settings.
@@ -53,6 +56,7 @@ pub fn run_judged(scene: &BenchScene, settings: &Settings, judges: &[&Settings])
                 time_ms: outcome.elapsed_ms,
                 reward_per_rollout: outcome.stats.reward_sum / rollouts,
                 failure,
+                fidelity: fidelity(&scene.synth, &plan, TOLERANCE_M),
             }
         })
         .collect()
@@ -297,10 +301,11 @@ pub fn bench(options: &BenchOptions, base: &Settings) -> String {
         let _ = writeln!(out, "\n## Generated suite ({} scenes, seed {seed})\n", options.generated);
         let _ = writeln!(
             out,
-            "| scene | N | detected | fp | outlier | success | rollouts | ms | note |\n|---|---|---|---|---|---|---|---|---|"
+            "| scene | N | detected | fp | outlier | success | rollouts | ms | copy fidelity | hidden recovered | note |\n|---|---|---|---|---|---|---|---|---|---|---|"
         );
         let mut ok = 0;
         let mut worst: f64 = 0.0;
+        let mut runs = Vec::new();
         for k in 0..options.generated {
             let g = suite::generated(k);
             let r = run_one(&g, base);
@@ -308,17 +313,22 @@ pub fn bench(options: &BenchOptions, base: &Settings) -> String {
             worst = worst.max(r.time_ms);
             let fp = g.synth.sources.iter().filter(|s| matches!(s, crate::synth::Source::FalsePositive)).count();
             let outliers = g.synth.sources.iter().filter(|s| matches!(s, crate::synth::Source::Outlier(_))).count();
+            let f = r.fidelity;
             let _ = writeln!(
                 out,
-                "| {} | {} | {} | {fp} | {outliers} | {} | {:.0} | {:.1} | {} |",
+                "| {} | {} | {} | {fp} | {outliers} | {} | {:.0} | {:.1} | {:.2} | {}/{} | {} |",
                 g.name,
                 g.synth.truth.prims.len(),
                 g.synth.true_detections().len(),
                 if r.success { "yes" } else { "NO" },
                 r.rollouts,
                 r.time_ms,
-                r.failure.unwrap_or_default()
+                f.copy(),
+                f.hidden_recovered,
+                f.hidden_total,
+                r.failure.clone().unwrap_or_default()
             );
+            runs.push(r);
         }
         let _ = writeln!(
             out,
@@ -326,6 +336,37 @@ pub fn bench(options: &BenchOptions, base: &Settings) -> String {
             options.generated,
             100.0 * ok as f64 / options.generated as f64
         );
+        // The same scenes without negative evidence (the camera consulted for nothing).
+        let blind = base.with(|p| {
+            p.inferred_visible_max = 1.0;
+            p.detected_visible_min = 0.0;
+        });
+        let blind_runs: Vec<Run> = (0..options.generated).map(|k| run_one(&suite::generated(k), &blind)).collect();
+        let _ = writeln!(
+            out,
+            "\n### Copy fidelity on the generated suite (within {:.0} cm, one to one by type)\n",
+            TOLERANCE_M * 100.0
+        );
+        let _ = writeln!(
+            out,
+            "| negative evidence | success | copy fidelity, mean | hidden recovered | median ms | slowest ms |\n|---|---|---|---|---|---|"
+        );
+        for (name, runs) in [("on (the default)", &runs), ("off", &blind_runs)] {
+            let fid: Vec<f64> = runs.iter().map(|r| r.fidelity.copy()).collect();
+            let (hidden, hidden_total) =
+                runs.iter().fold((0, 0), |(a, b), r| (a + r.fidelity.hidden_recovered, b + r.fidelity.hidden_total));
+            let times: Vec<f64> = runs.iter().map(|r| r.time_ms).collect();
+            let _ = writeln!(
+                out,
+                "| {name} | {}/{} | {:.3} | {hidden}/{hidden_total} ({:.0} %) | {:.1} | {:.0} |",
+                runs.iter().filter(|r| r.success).count(),
+                runs.len(),
+                mean_std(&fid).0,
+                100.0 * hidden as f64 / hidden_total.max(1) as f64,
+                median(&times),
+                times.iter().copied().fold(0.0, f64::max)
+            );
+        }
         if base.planner.palm_clearance {
             let fingers_only = base.with(|p| p.palm_clearance = false);
             let ok = (0..options.generated).filter(|&k| run_one(&suite::generated(k), &fingers_only).success).count();

@@ -19,6 +19,7 @@ pub mod active_set;
 pub mod bench;
 pub mod convex;
 pub mod evidence;
+pub mod fidelity;
 #[cfg(feature = "physics")]
 pub mod physics;
 pub mod plan_output;

@@ -1,0 +1,126 @@
+//! Copy fidelity: how much of the original structure a plan reproduces, measured against a
+//! synthesised scene's ground truth. A plan can match every detection (reward 1) and still put
+//! a hidden primitive anywhere the constraints allow; fidelity counts the primitives the plan
+//! places where they really stood.
+//!
+//! A truth primitive is *recovered* when a plan step of the same type places its box centre
+//! within [`TOLERANCE_M`] of the true one, one step per truth primitive at most. The largest
+//! such one-to-one assignment is found exactly (augmenting paths; N ≤ 64).
+
+use copycell_model::Plan;
+
+use crate::synth::{Source, Synthesized};
+
+/// How close a placed primitive must be to its true position to count (m).
+pub const TOLERANCE_M: f64 = 0.02;
+
+/// What a plan recovers of a ground truth.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Fidelity {
+    /// Truth primitives recovered, of all of them.
+    pub recovered: usize,
+    pub total: usize,
+    /// The same, over the primitives no detection came from (hidden from the camera).
+    pub hidden_recovered: usize,
+    pub hidden_total: usize,
+}
+
+impl Fidelity {
+    /// The fraction of the truth recovered (1 for an empty truth).
+    pub fn copy(&self) -> f64 {
+        if self.total == 0 { 1.0 } else { self.recovered as f64 / self.total as f64 }
+    }
+}
+
+/// What `plan` recovers of `synth`'s truth, within `tolerance_m`.
+pub fn fidelity(synth: &Synthesized, plan: &Plan, tolerance_m: f64) -> Fidelity {
+    let truth = &synth.truth.prims;
+    // Truth index → the plan steps that would count for it.
+    let candidates: Vec<Vec<usize>> = truth
+        .iter()
+        .map(|t| {
+            plan.steps
+                .iter()
+                .enumerate()
+                .filter(|(_, s)| s.type_name == t.type_name && (s.place.position() - t.center).norm() <= tolerance_m)
+                .map(|(k, _)| k)
+                .collect()
+        })
+        .collect();
+    let mut owner: Vec<Option<usize>> = vec![None; plan.steps.len()];
+    for t in 0..truth.len() {
+        let mut visited = vec![false; plan.steps.len()];
+        augment(t, &candidates, &mut owner, &mut visited);
+    }
+    let seen: Vec<bool> = (0..truth.len())
+        .map(|t| synth.sources.iter().any(|s| matches!(s, Source::Seen(i) | Source::Outlier(i) if *i == t)))
+        .collect();
+    let recovered: Vec<usize> = owner.iter().flatten().copied().collect();
+    Fidelity {
+        recovered: recovered.len(),
+        total: truth.len(),
+        hidden_recovered: recovered.iter().filter(|&&t| !seen[t]).count(),
+        hidden_total: seen.iter().filter(|s| !**s).count(),
+    }
+}
+
+/// Kuhn's augmenting path from truth primitive `t`: gives it a step, moving others along.
+fn augment(t: usize, candidates: &[Vec<usize>], owner: &mut [Option<usize>], visited: &mut [bool]) -> bool {
+    for &step in &candidates[t] {
+        if visited[step] {
+            continue;
+        }
+        visited[step] = true;
+        if owner[step].is_none_or(|other| augment(other, candidates, owner, visited)) {
+            owner[step] = Some(t);
+            return true;
+        }
+    }
+    false
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::plan_output::solve;
+    use crate::settings::Settings;
+    use crate::suite;
+
+    #[test]
+    fn the_truth_itself_is_recovered_whole_and_a_moved_primitive_is_not() {
+        let scene = &suite::paper_structures()[0];
+        let (mut plan, _) = solve(&scene.synth.scene, &Settings::default(), &mut || false).unwrap();
+        // The plan's own places, moved onto the truth: every primitive recovered.
+        let mut used = vec![false; plan.steps.len()];
+        for t in &scene.synth.truth.prims {
+            let k = (0..plan.steps.len())
+                .filter(|&k| !used[k] && plan.steps[k].type_name == t.type_name)
+                .min_by(|&a, &b| {
+                    let d = |k: usize| (plan.steps[k].place.position() - t.center).norm();
+                    d(a).total_cmp(&d(b))
+                })
+                .unwrap();
+            used[k] = true;
+            plan.steps[k].place.0.translation.vector = t.center;
+        }
+        let f = fidelity(&scene.synth, &plan, TOLERANCE_M);
+        assert_eq!((f.recovered, f.total), (scene.synth.truth.prims.len(), scene.synth.truth.prims.len()));
+        assert_eq!(f.hidden_recovered, f.hidden_total);
+        // One moved 3 cm is lost; at 5 cm tolerance it counts again.
+        plan.steps[0].place.0.translation.vector.x += 0.03;
+        assert_eq!(fidelity(&scene.synth, &plan, TOLERANCE_M).recovered, f.total - 1);
+        assert_eq!(fidelity(&scene.synth, &plan, 0.05).recovered, f.total);
+    }
+
+    #[test]
+    fn the_assignment_is_one_to_one_and_the_largest() {
+        // Two truth primitives, two steps: step 0 near both, step 1 near the first only. A
+        // greedy assignment of step 0 to the first loses the second; the exact one keeps both.
+        let candidates = vec![vec![0, 1], vec![0]];
+        let mut owner = vec![None; 2];
+        for t in 0..2 {
+            augment(t, &candidates, &mut owner, &mut [false; 2]);
+        }
+        assert_eq!(owner, vec![Some(1), Some(0)]);
+    }
+}
