@@ -11,9 +11,11 @@ use crate::positions::Placement;
 use crate::problem::Problem;
 use crate::strips::State;
 
-/// Rays per side of the grid sampling a primitive's projected rectangle: coarse, as the
-/// question is whether much of it shows, not how much to a percent.
-const SAMPLES: usize = 10;
+/// Rays per side of the grid sampling a primitive's projected rectangle. Against a ray
+/// through every pixel (`tests/visibility.rs`, the suite's A, B, C and four generated
+/// scenes), 16 keeps every fraction within 3.8 %; 10 strayed up to 6.0 % and 12 up to 5.1 %,
+/// a regular grid aliasing with the boxes' edges.
+pub const SAMPLES: usize = 16;
 
 /// How much a candidate contradicts the image (0 without a camera): the inferred primitives
 /// the camera would see more than `inferred_max` of, and the matched ones it would see less
