@@ -270,7 +270,8 @@ fn command_content(c: &RobotCommandMsg) -> Value {
 /// Replays `channels` of `recording` into `cell` at `speed`, in the background.
 fn replay(cell: &mut TestCell, recording: &Path, channels: &str, speed: &str) -> u32 {
     let mut cmd = cell.command("copycell");
-    cmd.arg("replay").arg(recording).args(["--only", channels, "--speed", speed, "--hold-s", "30", "--config"]);
+    cmd.arg("replay").arg(recording).args(["--only", channels, "--speed", speed, "--hold-s", "30", "--allow-motion"]);
+    cmd.arg("--config");
     cmd.arg(&cell.config_path);
     cmd.stderr(Stdio::null());
     cell.spawn(cmd)

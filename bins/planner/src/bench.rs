@@ -344,7 +344,7 @@ pub fn bench(options: &BenchOptions, base: &Settings) -> String {
         let blind_runs: Vec<Run> = (0..options.generated).map(|k| run_one(&suite::generated(k), &blind)).collect();
         let _ = writeln!(
             out,
-            "\n### Copy fidelity on the generated suite (within {:.0} cm, one to one by type)\n",
+            "\n### Copy fidelity on the generated suite (within {:.0} cm, one to one by type and turn)\n",
             TOLERANCE_M * 100.0
         );
         let _ = writeln!(

@@ -3,8 +3,9 @@
 //! a hidden primitive anywhere the constraints allow; fidelity counts the primitives the plan
 //! places where they really stood.
 //!
-//! A truth primitive is *recovered* when a plan step of the same type places its box centre
-//! within [`TOLERANCE_M`] of the true one, one step per truth primitive at most. The largest
+//! A truth primitive is *recovered* when a plan step of the same type, turned the same way
+//! (unless the type is square in plan view), places its box centre within [`TOLERANCE_M`] of
+//! the true one, one step per truth primitive at most. The largest
 //! such one-to-one assignment is found exactly (augmenting paths; N ≤ 64).
 
 use copycell_model::Plan;
@@ -20,7 +21,8 @@ pub struct Fidelity {
     /// Truth primitives recovered, of all of them.
     pub recovered: usize,
     pub total: usize,
-    /// The same, over the primitives no detection came from (hidden from the camera).
+    /// The same, over the primitives no detection came from: hidden from the camera, or (a
+    /// few, `SynthSettings::miss_rate`) missed by the detector though in view.
     pub hidden_recovered: usize,
     pub hidden_total: usize,
 }
@@ -35,6 +37,10 @@ impl Fidelity {
 /// What `plan` recovers of `synth`'s truth, within `tolerance_m`.
 pub fn fidelity(synth: &Synthesized, plan: &Plan, tolerance_m: f64) -> Fidelity {
     let truth = &synth.truth.prims;
+    // A primitive square in plan view is the same turned by 90°; any other is not.
+    let square = |t: &crate::synth::TruthPrim| {
+        synth.scene.library.get(t.type_name.as_str()).is_some_and(|ty| (ty.size.x - ty.size.y).abs() < 1e-9)
+    };
     // Truth index → the plan steps that would count for it.
     let candidates: Vec<Vec<usize>> = truth
         .iter()
@@ -42,7 +48,11 @@ pub fn fidelity(synth: &Synthesized, plan: &Plan, tolerance_m: f64) -> Fidelity 
             plan.steps
                 .iter()
                 .enumerate()
-                .filter(|(_, s)| s.type_name == t.type_name && (s.place.position() - t.center).norm() <= tolerance_m)
+                .filter(|(_, s)| {
+                    s.type_name == t.type_name
+                        && (s.rotated == t.rotated || square(t))
+                        && (s.place.position() - t.center).norm() <= tolerance_m
+                })
                 .map(|(k, _)| k)
                 .collect()
         })

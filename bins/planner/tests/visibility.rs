@@ -18,12 +18,18 @@ fn reference(camera: &Camera, boxes: &[WorldBox], stride: u32) -> Vec<(usize, us
     for v in (0..camera.height).step_by(stride as usize) {
         for u in (0..camera.width).step_by(stride as usize) {
             let (origin, dir) = pixel_ray(camera, f64::from(u) + 0.5, f64::from(v) + 0.5);
-            let Some((first, _)) = first_hit(boxes, &origin, &dir) else { continue };
-            counts[first].0 += 1;
+            // One cast per box: which it hits, and the nearest.
+            let mut nearest: Option<(usize, f64)> = None;
             for (i, b) in boxes.iter().enumerate() {
-                if first_hit(std::slice::from_ref(b), &origin, &dir).is_some() {
+                if let Some((_, t)) = first_hit(std::slice::from_ref(b), &origin, &dir) {
                     counts[i].1 += 1;
+                    if nearest.is_none_or(|(_, bt)| t < bt) {
+                        nearest = Some((i, t));
+                    }
                 }
+            }
+            if let Some((first, _)) = nearest {
+                counts[first].0 += 1;
             }
         }
     }

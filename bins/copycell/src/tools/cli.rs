@@ -68,9 +68,10 @@ pub struct ReplayArgs {
     /// Keep the publishers (and each channel's latest message) this long after the last one.
     #[arg(long, default_value_t = 2.0)]
     pub hold_s: f64,
-    /// Replay cell/robot/command as well (name it in --only); never with a real robot.
+    /// Replay what moves an arm: cell/robot/command (name it in --only; never with a real
+    /// robot), and cell/scene or cell/plan while motion runs.
     #[arg(long)]
-    pub allow_commands: bool,
+    pub allow_motion: bool,
 }
 
 #[derive(Args)]
@@ -320,7 +321,7 @@ pub fn replay(args: &ReplayArgs) -> ExitCode {
         only: args.only.clone(),
         speed: args.speed,
         hold_s: args.hold_s,
-        allow_commands: args.allow_commands,
+        allow_motion: args.allow_motion,
         real_robot: config.robot.backend == Backend::Ur,
     };
     let messages = match replay::select(&args.recording, &settings) {

@@ -54,6 +54,16 @@ impl WallClock {
     }
 }
 
+/// Whether a JSON value holds a `null` anywhere (how serde_json writes NaN and infinity).
+fn holds_null(v: &serde_json::Value) -> bool {
+    match v {
+        serde_json::Value::Null => true,
+        serde_json::Value::Array(a) => a.iter().any(holds_null),
+        serde_json::Value::Object(o) => o.values().any(holds_null),
+        _ => false,
+    }
+}
+
 /// Writes a recording, one channel at a time as messages arrive.
 pub struct Recorder {
     path: PathBuf,
@@ -128,7 +138,7 @@ impl Recorder {
         // JSON has no NaN or infinity: serde_json writes them as `null`, the one place a
         // message's JSON form holds one. Such a message is recorded, counted and said; it
         // does not read back (replay refuses it).
-        if data.windows(4).any(|w| w == b"null") {
+        if serde_json::from_slice::<serde_json::Value>(&data).map_or(true, |v| holds_null(&v)) {
             *self.non_finite.entry(arrival.channel).or_default() += 1;
         }
         self.writer.write_to_known_channel(&record, &data).map_err(self.mcap_error())?;

@@ -9,14 +9,17 @@
 //! Replay never mixes with a live sender, and never moves an arm unasked:
 //! - A channel someone publishes on already is refused: a replayed robot state beside a live
 //!   robot side would give motion two arms.
-//! - `cell/robot/command` is left out unless asked for by name with `allow_commands`, and is
-//!   refused outright in a cell configured for a real UR5.
+//! - `cell/robot/command` is left out unless asked for by name with `allow_motion`, and is
+//!   refused outright in a cell configured for a real UR5 or while `ur-bridge` runs (checked
+//!   before every command, as a bridge may start during a long replay).
+//! - `cell/scene` and `cell/plan` reach motion, which builds what it is given: while a `motion`
+//!   node is alive they too need `allow_motion`.
 
 use std::collections::BTreeMap;
 use std::path::Path;
 use std::time::{Duration, Instant};
 
-use copycell_transport::channels::{NAMES, ROBOT_COMMAND};
+use copycell_transport::channels::{NAMES, PLAN, ROBOT_COMMAND, SCENE};
 use copycell_transport::{CellNode, TapError, TransportError, cleanup};
 
 use super::channels::{AnyPublisher, AnyTap, message_type};
@@ -52,9 +55,11 @@ pub enum ReplayError {
     Live { channel: String, publishers: usize },
     #[error(
         "cell/robot/command: replayed commands would move the arm; name it in --only and pass \
-         --allow-commands to replay them to a simulated robot"
+         --allow-motion to replay them to a simulated robot"
     )]
     CommandsNotAllowed,
+    #[error("{channel}: motion runs under this prefix and would build what is replayed; pass --allow-motion to let it")]
+    MotionRunning { channel: String },
     #[error("cell/robot/command: never replayed in a cell configured for a real UR5 ([robot] backend = \"ur\")")]
     RealRobot,
 }
@@ -68,8 +73,9 @@ pub struct ReplaySettings {
     pub speed: f64,
     /// How long the publishers stay after the last message (s).
     pub hold_s: f64,
-    /// Replay `cell/robot/command` too (it must also be named in `only`).
-    pub allow_commands: bool,
+    /// Replay what moves an arm: `cell/robot/command` (it must also be named in `only`), and
+    /// `cell/scene` or `cell/plan` while motion runs.
+    pub allow_motion: bool,
     /// The cell drives a real robot: commands are never replayed.
     pub real_robot: bool,
 }
@@ -97,7 +103,7 @@ pub fn select(path: &Path, settings: &ReplaySettings) -> Result<Vec<Recorded>, R
     if commands_named && settings.real_robot {
         return Err(ReplayError::RealRobot);
     }
-    if commands_named && !settings.allow_commands {
+    if commands_named && !settings.allow_motion {
         return Err(ReplayError::CommandsNotAllowed);
     }
     let selected = |channel: &str| {
@@ -140,14 +146,16 @@ pub fn replay(
     stop: &dyn Fn() -> bool,
 ) -> Result<Replayed, ReplayError> {
     let mut publishers: BTreeMap<String, AnyPublisher> = BTreeMap::new();
+    let alive = |name: &str| cleanup::alive_nodes(node.node().config()).iter().any(|(n, _)| n == name);
     for m in messages {
         if publishers.contains_key(&m.channel) {
             continue;
         }
-        if m.channel == ROBOT_COMMAND.name
-            && cleanup::alive_nodes(node.node().config()).iter().any(|(n, _)| n == "ur-bridge")
-        {
+        if m.channel == ROBOT_COMMAND.name && alive("ur-bridge") {
             return Err(ReplayError::BridgeRunning);
+        }
+        if (m.channel == SCENE.name || m.channel == PLAN.name) && !settings.allow_motion && alive("motion") {
+            return Err(ReplayError::MotionRunning { channel: m.channel.clone() });
         }
         // Checked through a tap, which never creates the channel; only a channel that does
         // not exist yet is known to have no sender.
@@ -176,7 +184,8 @@ pub fn replay(
     };
     let mut maintained = Instant::now();
     for (index, m) in messages.iter().enumerate() {
-        let due = start + Duration::from_secs_f64((m.publish_time_ns - first) as f64 / 1e9 / settings.speed);
+        let due =
+            start + Duration::from_secs_f64(m.publish_time_ns.saturating_sub(first) as f64 / 1e9 / settings.speed);
         while Instant::now() < due {
             if stop() {
                 return Ok(done);
@@ -186,6 +195,9 @@ pub fn replay(
                 maintain(&mut publishers);
                 maintained = Instant::now();
             }
+        }
+        if m.channel == ROBOT_COMMAND.name && alive("ur-bridge") {
+            return Err(ReplayError::BridgeRunning);
         }
         let Some(p) = publishers.get_mut(&m.channel) else {
             tracing::warn!("{}: message {index} on {}: not a channel of the cell, skipped", path.display(), m.channel);
@@ -220,7 +232,7 @@ mod tests {
             only: only.iter().map(|s| s.to_string()).collect(),
             speed: 1.0,
             hold_s: 0.0,
-            allow_commands: false,
+            allow_motion: false,
             real_robot: false,
         }
     }
@@ -258,7 +270,7 @@ mod tests {
         assert!(times.windows(2).all(|w| w[0] <= w[1]), "{times:?}");
         assert!(matches!(select(&path, &settings(&["cell/robot/command"])), Err(ReplayError::CommandsNotAllowed)));
         let mut allowed = settings(&["cell/robot/command"]);
-        allowed.allow_commands = true;
+        allowed.allow_motion = true;
         assert_eq!(select(&path, &allowed).unwrap().len(), 3);
         allowed.real_robot = true;
         assert!(matches!(select(&path, &allowed), Err(ReplayError::RealRobot)));
