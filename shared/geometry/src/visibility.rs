@@ -33,8 +33,7 @@ pub fn first_hit(boxes: &[WorldBox], origin: &Point3<f64>, dir: &Vector3<f64>) -
     let ray = Ray::new(parry_convert::point(origin), parry_convert::vector(dir));
     let mut best: Option<(usize, f64)> = None;
     for (i, b) in boxes.iter().enumerate() {
-        let shape = Cuboid::new(parry_convert::vector(&b.half));
-        let pose = parry3d_f64::math::Pose::from_translation(parry_convert::vector(&b.center));
+        let (shape, pose) = cuboid(b);
         if let Some(t) = shape.cast_ray(&pose, &ray, f64::MAX, true)
             && best.is_none_or(|(_, bt)| t < bt)
         {
@@ -61,43 +60,67 @@ impl Visibility {
 }
 
 /// The visibility of `boxes[target]` among all of `boxes`, sampling its projected bounding
-/// rectangle (clipped to the image) with at most `samples × samples` rays.
+/// rectangle (clipped to the image) with at most `samples × samples` rays. Only the boxes
+/// whose projection overlaps that rectangle can hide it, so only those are cast against.
 pub fn visibility(camera: &Camera, boxes: &[WorldBox], target: usize, samples: usize) -> Visibility {
-    let b = &boxes[target];
-    let mut lo = (f64::INFINITY, f64::INFINITY);
-    let mut hi = (f64::NEG_INFINITY, f64::NEG_INFINITY);
-    for corner in 0..8 {
-        let sign = |bit: usize| if corner & bit == 0 { -1.0 } else { 1.0 };
-        let p = b.center + Vector3::new(sign(1) * b.half.x, sign(2) * b.half.y, sign(4) * b.half.z);
-        let Some((u, v)) = project(camera, &p.into()) else {
-            return Visibility { covered: 0, seen: 0 };
-        };
-        lo = (lo.0.min(u), lo.1.min(v));
-        hi = (hi.0.max(u), hi.1.max(v));
-    }
+    let Some(rect) = projected_rect(camera, &boxes[target]) else {
+        return Visibility { covered: 0, seen: 0 };
+    };
     let (w, h) = (camera.width as f64, camera.height as f64);
-    let (u0, v0, u1, v1) = (lo.0.max(0.0), lo.1.max(0.0), hi.0.min(w), hi.1.min(h));
+    let (u0, v0, u1, v1) = (rect.0.max(0.0), rect.1.max(0.0), rect.2.min(w), rect.3.min(h));
     if u1 <= u0 || v1 <= v0 {
         return Visibility { covered: 0, seen: 0 };
     }
+    // The boxes that may stand in front, with their index (a tie in distance goes to the
+    // lower index, as in `first_hit`). One partly behind the camera is kept.
+    let overlaps = |r: (f64, f64, f64, f64)| r.0 < u1 && r.2 > u0 && r.1 < v1 && r.3 > v0;
+    let occluders: Vec<(usize, Cuboid, parry3d_f64::math::Pose)> = boxes
+        .iter()
+        .enumerate()
+        .filter(|&(k, b)| k != target && projected_rect(camera, b).is_none_or(overlaps))
+        .map(|(k, b)| (k, cuboid(b).0, cuboid(b).1))
+        .collect();
+    let (shape, pose) = cuboid(&boxes[target]);
     let n = samples.max(1);
     let mut result = Visibility { covered: 0, seen: 0 };
-    let target_box = [*b];
     for i in 0..n {
         for j in 0..n {
             let u = u0 + (u1 - u0) * (i as f64 + 0.5) / n as f64;
             let v = v0 + (v1 - v0) * (j as f64 + 0.5) / n as f64;
             let (origin, dir) = pixel_ray(camera, u, v);
-            if first_hit(&target_box, &origin, &dir).is_none() {
-                continue;
-            }
+            let ray = Ray::new(parry_convert::point(&origin), parry_convert::vector(&dir));
+            let Some(t) = shape.cast_ray(&pose, &ray, f64::MAX, true) else { continue };
             result.covered += 1;
-            if first_hit(boxes, &origin, &dir).is_some_and(|(k, _)| k == target) {
+            let hidden = occluders
+                .iter()
+                .any(|(k, s, p)| s.cast_ray(p, &ray, t, true).is_some_and(|tk| tk < t || (tk == t && *k < target)));
+            if !hidden {
                 result.seen += 1;
             }
         }
     }
     result
+}
+
+/// The pixel rectangle `(u_min, v_min, u_max, v_max)` bounding a box's projection, unclipped;
+/// `None` if a corner lies behind the camera.
+fn projected_rect(camera: &Camera, b: &WorldBox) -> Option<(f64, f64, f64, f64)> {
+    let mut r = (f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY);
+    for corner in 0..8 {
+        let sign = |bit: usize| if corner & bit == 0 { -1.0 } else { 1.0 };
+        let p = b.center + Vector3::new(sign(1) * b.half.x, sign(2) * b.half.y, sign(4) * b.half.z);
+        let (u, v) = project(camera, &p.into())?;
+        r = (r.0.min(u), r.1.min(v), r.2.max(u), r.3.max(v));
+    }
+    Some(r)
+}
+
+/// A box as parry3d's shape and pose.
+fn cuboid(b: &WorldBox) -> (Cuboid, parry3d_f64::math::Pose) {
+    (
+        Cuboid::new(parry_convert::vector(&b.half)),
+        parry3d_f64::math::Pose::from_translation(parry_convert::vector(&b.center)),
+    )
 }
 
 #[cfg(test)]
