@@ -24,6 +24,8 @@ use crate::strips::{Action, Item, Rules, State, Support, SupportKind};
 
 /// Where the target structures stand, and where the layout lies (world frame, m).
 pub const STRUCTURE_CENTER: Vector2<f64> = Vector2::new(0.5, 0.25);
+/// Rounds of letting stacked primitives follow their supports' final places.
+const RECENTRE_ROUNDS: usize = 3;
 /// Generated structures stay below this height (m): three to five layers, as in the paper.
 const MAX_HEIGHT_M: f64 = 0.16;
 
@@ -363,6 +365,8 @@ pub fn random_truth(library: &Library, n: usize, rng: &mut SmallRng, settings: &
             })
             .collect();
         let mut centers: Vec<Vector2<f64>> = goals.iter().map(|g| g.xy).collect();
+        // A stacked primitive's offset from the middle of its supports.
+        let mut jitter: Vec<Vector2<f64>> = vec![Vector2::zeros(); n];
         let mut state = State::new();
         let mut items: Vec<Item> = Vec::new();
         let mut actions = Vec::new();
@@ -397,12 +401,33 @@ pub fn random_truth(library: &Library, n: usize, rng: &mut SmallRng, settings: &
                 }
                 let supports: Vec<Vector2<f64>> = action.support.supports().map(|b| centers[b as usize]).collect();
                 let mut trial = goals.clone();
+                let mut trial_jitter = jitter.clone();
                 if !supports.is_empty() {
                     let mid = supports.iter().sum::<Vector2<f64>>() / supports.len() as f64;
-                    let jitter = Vector2::new(rng.random_range(-0.004..0.004), rng.random_range(-0.004..0.004));
-                    trial[action.prim as usize].xy = mid + jitter;
+                    let j = Vector2::new(rng.random_range(-0.004..0.004), rng.random_range(-0.004..0.004));
+                    trial[action.prim as usize].xy = mid + j;
+                    trial_jitter[action.prim as usize] = j;
                 }
-                let Ok(placement) = place_towards(&problem, settings, &next, &trial, Rigour::Paper) else { continue };
+                let Ok(mut placement) = place_towards(&problem, settings, &next, &trial, Rigour::Paper) else {
+                    continue;
+                };
+                // What the constraints moved carries what stands on it along: each stacked
+                // primitive's goal follows its supports' new places, a few rounds.
+                for _ in 0..RECENTRE_ROUNDS {
+                    let mut again = trial.clone();
+                    for a in &next.steps {
+                        let n = a.support.supports().count();
+                        if n > 0 {
+                            let mid =
+                                a.support.supports().map(|b| placement.centers[b as usize].xy()).sum::<Vector2<f64>>()
+                                    / n as f64;
+                            again[a.prim as usize].xy = mid + trial_jitter[a.prim as usize];
+                        }
+                    }
+                    let Ok(moved) = place_towards(&problem, settings, &next, &again, Rigour::Paper) else { break };
+                    trial = again;
+                    placement = moved;
+                }
                 let k = next.steps.len();
                 if stability::stands(
                     &problem,
@@ -413,6 +438,7 @@ pub fn random_truth(library: &Library, n: usize, rng: &mut SmallRng, settings: &
                     settings.planner.stability_margin_m,
                 ) {
                     goals = trial;
+                    jitter = trial_jitter;
                     centers = placement.centers.iter().map(|c| c.xy()).collect();
                     grown = Some(next);
                     break;
