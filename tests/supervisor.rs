@@ -150,9 +150,11 @@ fn once_exits_with_the_documented_codes() {
     assert!(text.contains("and built it"), "motion built it on the mock robot: {text}");
     assert!(cell.shm_files().is_empty(), "--once cleans up: {:#?}", cell.shm_files());
     summary_holds(&text, "the mock robot");
-    let picture = cell.config.builds_dir().join("2e838b4a770255d4.svg");
+    // "planned scene … in 11 steps (PLAN_ID), and built it": the pictures are named by the plan.
+    let plan_id = text.split("in 11 steps (").nth(1).and_then(|t| t.get(..16)).unwrap();
+    let picture = cell.config.builds_dir().join(format!("{plan_id}.svg"));
     assert!(std::fs::read_to_string(&picture).unwrap().contains("the simulated robot's world: stands"));
-    let timeline = std::fs::read_to_string(cell.config.builds_dir().join("2e838b4a770255d4-timeline.svg")).unwrap();
+    let timeline = std::fs::read_to_string(cell.config.builds_dir().join(format!("{plan_id}-timeline.svg"))).unwrap();
     assert_eq!(timeline.matches(r#"<rect class="phase""#).count(), 11 * 8 + 1, "every phase of 11 steps, the way home");
     assert!(text.contains("timeline: "), "{text}");
 

@@ -71,11 +71,12 @@ fn a_place_out_of_reach_is_refused_naming_the_step_and_phase() {
 
 #[test]
 fn a_plan_whose_palm_would_hit_a_placed_primitive_is_refused() {
-    // Planned keeping only the fingers clear at the place, C's plan for seed 0 sets a pillar down beside a
-    // taller one, and the gripper's body would hit it. Motion finds that before the arm moves.
+    // Planned keeping only the fingers clear at the place, B's plan for seed 1 sets a cube
+    // down beside what is placed, and the gripper's body would hit it. Motion finds that
+    // before the arm moves.
     let cell = cell();
-    let c = suite::paper_structures().swap_remove(2);
-    let fingers_only = Settings::default().with(|p| {
+    let c = suite::paper_structures().swap_remove(1);
+    let fingers_only = Settings::default().seeded(1).with(|p| {
         p.palm_clearance = false;
         p.descent_clearance_m = 0.0;
     });

@@ -3,6 +3,7 @@
 use copycell_geometry::Orientation;
 use copycell_model::{Operator, Plan, PlanStatus, Pose, Scene, Step, Supports};
 
+use crate::evidence;
 use crate::problem::{Problem, ProblemError};
 use crate::search::{Candidate, Outcome, search};
 use crate::settings::Settings;
@@ -55,6 +56,7 @@ pub fn to_plan(problem: &Problem, settings: &Settings, outcome: &Outcome) -> Pla
 
 fn steps(problem: &Problem, best: &Candidate) -> Vec<Step> {
     let id = |p: u8| problem.prims[p as usize].id;
+    let visible = evidence::visible_fractions(problem, &best.state, &best.placement);
     best.state
         .steps
         .iter()
@@ -84,6 +86,7 @@ fn steps(problem: &Problem, best: &Candidate) -> Vec<Step> {
                     best.placement.centers[a.prim as usize],
                     Orientation { rotated: a.rotated }.quaternion(),
                 ),
+                visible_fraction: if matched.is_none() { visible[a.prim as usize] } else { None },
             }
         })
         .collect()

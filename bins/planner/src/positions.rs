@@ -98,11 +98,8 @@ pub struct Goal {
 }
 
 /// The positions of the complete build `state`: the paper's objective pulls each matched
-/// primitive onto its detection.
-///
-/// An inferred primitive is pulled, lightly, towards the detections it carries (directly or
-/// through what rests on it), so that a hidden support sits under what it supports; failing
-/// that towards the detections it rests on; failing that, out of the way ([`Problem::aside`]).
+/// primitive onto its detection, and each inferred one, lightly, towards where
+/// [`inferred_estimates`] expects it.
 pub fn place(problem: &Problem, settings: &Settings, state: &State) -> Result<Placement, PlacementError> {
     place_as(problem, settings, state, Rigour::Paper)
 }
@@ -114,42 +111,89 @@ pub fn place_as(
     state: &State,
     rigour: Rigour,
 ) -> Result<Placement, PlacementError> {
+    let goals = goals(problem, settings, state);
+    place_towards(problem, settings, state, &goals, rigour)
+}
+
+/// The objective's pull on every primitive: full weight onto a matched primitive's detection,
+/// [`INFERRED_WEIGHT`] towards an inferred one's estimate.
+pub fn goals(problem: &Problem, settings: &Settings, state: &State) -> Vec<Goal> {
+    let estimates = inferred_estimates(problem, settings, state);
+    (0..problem.n() as u8)
+        .map(|p| match state.target_of(p) {
+            Some(t) => Goal { weight: 1.0, xy: problem.targets[t as usize].position.xy() },
+            None => Goal { weight: INFERRED_WEIGHT, xy: estimates[p as usize] },
+        })
+        .collect()
+}
+
+/// Where each primitive of the complete build `state` is expected, before any constraint: a
+/// matched one at its detection; an inferred one where people put it, as the structures are
+/// built: a primitive on one support centred on it, a bridge centred between its two.
+///
+/// Top down first, from what it carries: under a primitive resting on it alone, at that
+/// primitive's estimate; as one leg of a bridge, mirrored through the bridge's estimate from
+/// a detected other leg, or (both legs inferred) half of a typical span from the bridge's
+/// centre along its axis; the mean where it carries several. What carries nothing is then
+/// expected, bottom up, over the estimates of its supports, and what neither carries nor
+/// rests on anything at a spot hidden from the camera ([`Problem::free_spot`]).
+pub fn inferred_estimates(problem: &Problem, settings: &Settings, state: &State) -> Vec<Vector2<f64>> {
     let n = problem.n();
-    let mut matched: Vec<Option<Vector2<f64>>> = vec![None; n];
-    let mut support_of = vec![Support::Table; n];
-    for a in &state.steps {
-        matched[a.prim as usize] = a.target.map(|t| problem.targets[t as usize].position.xy());
-        support_of[a.prim as usize] = a.support;
-    }
-    let target_xy = |p: u8| matched[p as usize];
-    let mut above = vec![(Vector2::zeros(), 0usize); n];
-    for a in state.steps.iter().rev() {
-        let own = target_xy(a.prim).map_or((Vector2::zeros(), 0), |xy| (xy, 1));
-        let carried = above[a.prim as usize];
-        for b in a.support.supports() {
-            let e = &mut above[b as usize];
-            e.0 += own.0 + carried.0;
-            e.1 += own.1 + carried.1;
+    let detected = |p: u8| state.target_of(p).map(|t| problem.targets[t as usize].position.xy());
+    let mut estimate: Vec<Option<Vector2<f64>>> = (0..n as u8).map(detected).collect();
+    let mut sum = vec![(Vector2::zeros(), 0usize); n];
+    let half = |p: u8| problem.types[problem.prims[p as usize].ty].half(state.rotated(p));
+    for q in state.steps.iter().rev() {
+        if estimate[q.prim as usize].is_none() {
+            let (s, c) = sum[q.prim as usize];
+            estimate[q.prim as usize] = (c > 0).then(|| s / c as f64);
+        }
+        let Some(at) = estimate[q.prim as usize] else { continue };
+        match q.support {
+            Support::Table => {}
+            Support::On(b) => {
+                let e = &mut sum[b as usize];
+                *e = (e.0 + at, e.1 + 1);
+            }
+            Support::Along { axis, low, high } => {
+                let k = axis.index();
+                for (leg, other, sign) in [(low, high, -1.0), (high, low, 1.0)] {
+                    let mut xy = at;
+                    xy[k] = match detected(other) {
+                        Some(o) => 2.0 * at[k] - o[k],
+                        None => {
+                            // The legs' centres, a span apart: midway between touching
+                            // (sides a gap apart) and the widest the bridge's contacts allow.
+                            let (hl, hh, hb) = (half(low)[k], half(high)[k], half(q.prim)[k]);
+                            let closest = hl + hh + SIDE_GAP_M;
+                            let widest = 2.0 * hb - 2.0 * settings.planner.min_contact_m + hl + hh;
+                            at[k] + sign * closest.max((closest + widest) / 2.0) / 2.0
+                        }
+                    };
+                    let e = &mut sum[leg as usize];
+                    *e = (e.0 + xy, e.1 + 1);
+                }
+            }
         }
     }
-    let goals: Vec<Goal> = (0..n as u8)
-        .map(|p| {
-            if let Some(xy) = target_xy(p) {
-                return Goal { weight: 1.0, xy };
-            }
-            let (sum, count) = above[p as usize];
-            if count > 0 {
-                return Goal { weight: INFERRED_WEIGHT, xy: sum / count as f64 };
-            }
-            let (sum, count) = support_of[p as usize]
-                .supports()
-                .filter_map(target_xy)
-                .fold((Vector2::zeros(), 0usize), |(s, c), xy| (s + xy, c + 1));
-            let xy = if count == 0 { problem.aside } else { sum / count as f64 };
-            Goal { weight: INFERRED_WEIGHT, xy }
-        })
-        .collect();
-    place_towards(problem, settings, state, &goals, rigour)
+    let mut used = vec![0u64; problem.types.len()];
+    for q in &state.steps {
+        if estimate[q.prim as usize].is_some() {
+            continue;
+        }
+        let (s, c) = q
+            .support
+            .supports()
+            .filter_map(|b| estimate[b as usize])
+            .fold((Vector2::zeros(), 0usize), |(s, c), xy| (s + xy, c + 1));
+        estimate[q.prim as usize] = Some(if c > 0 {
+            s / c as f64
+        } else {
+            let ty = problem.prims[q.prim as usize].ty;
+            problem.free_spot(ty, q.rotated, &mut used[ty])
+        });
+    }
+    estimate.into_iter().map(|e| e.unwrap_or(problem.aside)).collect()
 }
 
 /// The positions of the complete build `state` nearest `goals` (one per primitive, every

@@ -8,6 +8,7 @@ use copycell_geometry::{Grasp, WorldBox, manhattan};
 use copycell_model::{Camera, ContentId, Name, Pose, Scene};
 use nalgebra::{Vector2, Vector3};
 
+use crate::evidence;
 use crate::settings::Settings;
 
 /// The most primitives, and detections, one problem holds (sets of them are 64-bit masks).
@@ -70,6 +71,9 @@ pub struct Problem {
     pub targets: Vec<Target>,
     /// Indices into `scene.target` of tilted estimates, never matched.
     pub outliers: Vec<usize>,
+    /// Their types and positions: a tilted estimate is no pose to match, but it shows that a
+    /// primitive of its type stands there ([`crate::evidence`]).
+    pub outlier_at: Vec<(usize, Vector3<f64>)>,
     /// The primitives of each type, in layout order.
     pub prims_of_type: Vec<Vec<u8>>,
     /// The detections' centroid.
@@ -78,6 +82,10 @@ pub struct Problem {
     /// just outside the detected structure, on the side away from the camera (the side it
     /// would be hidden on), or towards −x without a camera.
     pub aside: Vector2<f64>,
+    /// Per type, where its primitives that neither carry nor rest on a detection go, hidden
+    /// from the camera near the structure ([`crate::evidence::hiding_spots`]; none without a
+    /// camera or with negative evidence off). Those without a spot go [`Problem::aside`].
+    pub hiding_spots: Vec<Vec<evidence::Spot>>,
     /// At most this many targets can be matched by any plan (see [`Problem::matchable_bound`]).
     pub matchable: usize,
     /// The camera that saw the target, if the scene says: the source of negative evidence.
@@ -101,6 +109,7 @@ impl Problem {
         }
         let mut targets = Vec::new();
         let mut outliers = Vec::new();
+        let mut outlier_at = Vec::new();
         let max_tilt = settings.planner.max_tilt_deg.to_radians();
         for (index, d) in scene.target.iter().enumerate() {
             let ty = type_index(&mut types, scene, d.type_name)
@@ -108,6 +117,7 @@ impl Problem {
             let upright = manhattan::snap(&d.pose.rotation(), &types[ty].size);
             if upright.tilt_rad > max_tilt {
                 outliers.push(index);
+                outlier_at.push((ty, d.pose.position()));
                 continue;
             }
             targets.push(Target { index, ty, position: d.pose.position(), rotated: upright.orientation.rotated });
@@ -161,14 +171,50 @@ impl Problem {
             prims,
             targets,
             outliers,
+            outlier_at,
             prims_of_type,
             anchor,
             aside,
+            hiding_spots: Vec::new(),
             matchable: 0,
             camera: scene.camera.clone(),
         };
         problem.matchable = problem.matchable_bound();
+        let inferred_max = settings.planner.inferred_visible_max;
+        if let Some(camera) = &problem.camera
+            && inferred_max < 1.0
+        {
+            let spare: Vec<(Vector3<f64>, usize)> = (0..problem.types.len())
+                .map(|ty| {
+                    let detected = problem.targets.iter().filter(|t| t.ty == ty).count();
+                    (problem.types[ty].size, problem.prims_of_type[ty].len().saturating_sub(detected))
+                })
+                .collect();
+            let detected: Vec<WorldBox> = (0..problem.targets.len()).map(|t| problem.target_box(t)).collect();
+            let hand = settings.gripper.finger_length_m + settings.gripper.palm_m[2];
+            problem.hiding_spots =
+                evidence::hiding_spots(camera, &spare, &detected, problem.anchor, problem.table_z, inferred_max, hand);
+        }
         Ok(problem)
+    }
+
+    /// Where a free inferred primitive of type `ty`, turned or not, goes: the first of its
+    /// type's hiding spots not `used` yet that hides it turned so (failing that, the first
+    /// not used), marked used; aside when every one is.
+    pub fn free_spot(&self, ty: usize, rotated: bool, used: &mut u64) -> Vector2<f64> {
+        let spots = self.hiding_spots.get(ty).map_or(&[][..], |s| &s[..]);
+        let free = |k: &usize| *used & (1 << k) == 0;
+        let pick = (0..spots.len().min(64))
+            .filter(free)
+            .find(|&k| spots[k].hides[usize::from(rotated)])
+            .or_else(|| (0..spots.len().min(64)).find(free));
+        match pick {
+            Some(k) => {
+                *used |= 1 << k;
+                spots[k].xy
+            }
+            None => self.aside,
+        }
     }
 
     pub fn n(&self) -> usize {

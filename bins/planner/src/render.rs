@@ -1,8 +1,10 @@
 //! `planner render`: front, side and top views of a planned structure as SVG, in the manner
 //! of the paper's Fig. 5c; and, for the picture `copycell up` writes when a build ends, the
 //! planned and the built structure side by side at one scale. Primitives matched to a
-//! detection, inferred primitives and unmatched detections are drawn differently, and a
-//! primitive built off its planned place stands out.
+//! detection, inferred primitives and unmatched detections are drawn differently, inferred
+//! ones shaded by how much of them the scene's camera would see (from orange, hidden, to red,
+//! in plain view: what it should have detected), and a primitive built off its planned place
+//! stands out.
 
 use std::fmt::Write;
 
@@ -29,7 +31,8 @@ const CHAR: f64 = 0.56;
 #[derive(Clone, Copy, Debug, PartialEq)]
 enum Kind {
     Detected,
-    Inferred,
+    /// With the fraction the camera would see of it, if the plan says.
+    Inferred(Option<f64>),
     Unmatched,
 }
 
@@ -85,7 +88,27 @@ fn turned_box(size: &Vector3<f64>, rotation: &UnitQuaternion<f64>, center: Vecto
 }
 
 fn kind_of(step: &Step) -> Kind {
-    if step.detection.is_some() { Kind::Detected } else { Kind::Inferred }
+    if step.detection.is_some() { Kind::Detected } else { Kind::Inferred(step.visible_fraction) }
+}
+
+/// A step's hover text: its id, and for an inferred one the share the camera would see.
+fn label_of(step: &Step) -> String {
+    match step.visible_fraction {
+        Some(v) if step.detection.is_none() => {
+            format!("{} (inferred; the camera would see {:.0} %)", step.object, v * 100.0)
+        }
+        _ => step.object.to_string(),
+    }
+}
+
+/// The colour of an inferred primitive the camera would see `visible` of: [`INFERRED`]
+/// when hidden, through to [`UNMATCHED`] red in plain view.
+fn inferred_fill(visible: Option<f64>) -> String {
+    let t = visible.unwrap_or(0.0).clamp(0.0, 1.0);
+    let rgb = |hex: &str| [1, 3, 5].map(|i| u8::from_str_radix(&hex[i..i + 2], 16).unwrap_or(0) as f64);
+    let (a, b) = (rgb(INFERRED), rgb(UNMATCHED));
+    let c: Vec<String> = (0..3).map(|k| format!("{:02x}", (a[k] + (b[k] - a[k]) * t).round() as u8)).collect();
+    format!("#{}", c.concat())
 }
 
 impl Panel {
@@ -95,7 +118,7 @@ impl Panel {
         let mut drawn: Vec<Drawn> = plan
             .steps
             .iter()
-            .map(|s| Drawn { b: planned_box(scene, s), kind: kind_of(s), label: s.object.to_string(), off: None })
+            .map(|s| Drawn { b: planned_box(scene, s), kind: kind_of(s), label: label_of(s), off: None })
             .collect();
         for &d in &plan.unmatched_detections {
             if let Some(det) = scene.target.get(d) {
@@ -135,7 +158,7 @@ impl Panel {
                 off_count += usize::from(off.is_some());
                 let label = match off {
                     Some((e, _)) => format!("{} {:.1} mm", want.object, e * 1e3),
-                    None => want.object.to_string(),
+                    None => label_of(want),
                 };
                 Drawn { b, kind: kind_of(want), label, off }
             })
@@ -179,7 +202,7 @@ const DASHED: &str = r#"stroke-dasharray="4 3""#;
 fn style(kind: Kind) -> String {
     match kind {
         Kind::Detected => format!(r##"fill="{DETECTED}" fill-opacity="0.85" stroke="#123""##),
-        Kind::Inferred => format!(r##"fill="{INFERRED}" fill-opacity="0.85" stroke="#321""##),
+        Kind::Inferred(visible) => format!(r##"fill="{}" fill-opacity="0.85" stroke="#321""##, inferred_fill(visible)),
         Kind::Unmatched => format!(r#"fill="none" stroke="{UNMATCHED}" stroke-width="2" {DASHED}"#),
     }
 }
@@ -223,9 +246,14 @@ pub fn compose(scene: &Scene, panels: &[Panel]) -> String {
     let built = off_plan || panels.len() > 1;
     let mut legend = vec![
         ("detected (matched to a detection)", style(Kind::Detected)),
-        ("inferred (hidden from the camera)", style(Kind::Inferred)),
+        ("inferred (hidden from the camera)", style(Kind::Inferred(None))),
         ("unmatched detection (at its detected pose)", style(Kind::Unmatched)),
     ];
+    let shaded = panels.iter().flat_map(|p| &p.drawn).any(|d| matches!(d.kind, Kind::Inferred(Some(_))));
+    if shaded {
+        legend.insert(2, ("inferred, half in the camera's view", style(Kind::Inferred(Some(0.5)))));
+        legend.insert(3, ("inferred, in plain view (should have been seen)", style(Kind::Inferred(Some(1.0)))));
+    }
     if built {
         legend.push((
             "built more than 2 mm from its plan",
@@ -395,6 +423,31 @@ mod tests {
         assert_eq!(svg.matches(r#"class="off-plan""#).count(), 3, "once in each view");
         assert!(svg.contains(&format!("{name} 3.0 mm")) && svg.contains("1 of 5 more than 2 mm off"), "{svg}");
         assert!(svg.contains("its planned place"));
+    }
+
+    #[test]
+    fn inferred_primitives_are_shaded_by_how_much_the_camera_would_see() {
+        // C: its rear arch is inferred.
+        let c = crate::suite::paper_structures().swap_remove(2);
+        let (scene, (mut plan, _)) =
+            (&c.synth.scene, crate::solve(&c.synth.scene, &crate::Settings::default(), &mut || false).unwrap());
+        let inferred: Vec<usize> = (0..plan.steps.len()).filter(|&k| plan.steps[k].detection.is_none()).collect();
+        assert!(!inferred.is_empty());
+        assert!(inferred.iter().all(|&k| plan.steps[k].visible_fraction.is_some_and(|v| v <= 0.5)), "{plan:#?}");
+        for &k in &inferred {
+            plan.steps[k].visible_fraction = None;
+        }
+        let plain = render(scene, &plan);
+        assert!(!plain.contains("in plain view"), "no shading without fractions");
+        for &k in &inferred {
+            plan.steps[k].visible_fraction = Some(1.0);
+        }
+        let svg = render(scene, &plan);
+        assert!(svg.contains("in plain view"));
+        assert!(svg.contains(&format!(r#"fill="{}""#, inferred_fill(Some(1.0)))));
+        assert!(svg.contains("the camera would see 100 %"));
+        assert_eq!(inferred_fill(Some(0.0)), INFERRED);
+        assert_eq!(inferred_fill(Some(1.0)), UNMATCHED);
     }
 
     #[test]

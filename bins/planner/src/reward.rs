@@ -1,4 +1,5 @@
-//! The reward of a candidate: how many detections its primitives match (the paper's Eq. 3).
+//! The reward of a candidate: how many detections its primitives match (the paper's Eq. 3),
+//! less what its contradictions of the image cost ([`crate::evidence`]).
 
 use crate::positions::Placement;
 use crate::problem::Problem;
@@ -44,6 +45,27 @@ impl Matches {
                     1.0
                 } else {
                     0.0
+                }
+            }
+        }
+    }
+
+    /// [`Matches::reward`] with `contradictions` of the image, each costing `penalty` matched
+    /// detections (dense; at least 0), or any of them the whole reward (sparse, unless the
+    /// penalty is 0). A scene with no target counts as one detection.
+    pub fn reward_with(&self, kind: Reward, contradictions: usize, penalty: f64) -> f64 {
+        let cost = penalty * contradictions as f64;
+        match kind {
+            Reward::Dense => {
+                let total = self.by_target.len().max(1) as f64;
+                let matched = if self.by_target.is_empty() { 1.0 } else { self.count() as f64 };
+                ((matched - cost) / total).max(0.0)
+            }
+            Reward::Sparse => {
+                if cost > 0.0 {
+                    0.0
+                } else {
+                    self.reward(kind)
                 }
             }
         }

@@ -4,9 +4,11 @@
 //!
 //! A rollout descends the tree by UCT (C = √2), expands one untried operator, then applies
 //! random operators until every primitive is placed. Its reward is backpropagated. The search
-//! stops at the first valid plan that matches every target that can be matched, when the
-//! rollout budget is spent, when the tree is exhausted, or (with `patience_rollouts`) when the
-//! best plan has not improved for that many rollouts. Candidates that would become the best
+//! stops at the first valid plan that matches every target that can be matched without
+//! contradicting the image ([`crate::evidence`]), when the rollout budget is spent, when the
+//! tree is exhausted, or (with `patience_rollouts`, or `evidence_patience_rollouts` once
+//! every target that can be matched is) when the best plan has not improved for that many
+//! rollouts. Candidates that would become the best
 //! plan pass the exact static check first; one that falls is placed once more under the
 //! stricter [`Rigour::LoadPaths`] constraints, and scores 0 if it still falls.
 //!
@@ -38,6 +40,11 @@ const UCT_C: f64 = std::f64::consts::SQRT_2;
 /// Hidden supports within this of the best fit to a wanted top are equally good (m).
 const NEAR_MISS_M: f64 = 0.002;
 
+/// Builds whose squared off-centre sums differ by less than this are equally centred (m²):
+/// a centimetre squared, far above what the solvers' tolerances move an inferred primitive,
+/// so that every solver ranks builds alike.
+const OFF_CENTRE_TIE_M2: f64 = 1e-4;
+
 /// A complete, physically valid candidate.
 #[derive(Clone, Debug)]
 pub struct Candidate {
@@ -46,6 +53,39 @@ pub struct Candidate {
     pub matches: Matches,
     /// Inferred primitives the scene's camera would plainly see ([`crate::evidence`]).
     pub contradictions: usize,
+    /// How far its stacked primitives sit from the middle of what carries them ([`OffCentre`]).
+    pub off_centre: OffCentre,
+}
+
+/// How far a build's stacked primitives sit, horizontally, from the middle of their
+/// supports (the centre of one, midway between a bridge's two). People build centred where
+/// nothing stops them; of two builds that explain the image as well, the more centred one is
+/// the likelier copy (a pillar bridging two supports rather than standing off the edge of
+/// one, a hidden support under what it carries).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct OffCentre {
+    /// The sum of the squared offsets (m²): what ranks builds.
+    pub squared_sum: f64,
+    /// The largest offset (m): what tells a build settled.
+    pub max: f64,
+}
+
+impl OffCentre {
+    pub fn of(state: &State, placement: &Placement) -> OffCentre {
+        let mut off = OffCentre::default();
+        for a in &state.steps {
+            let n = a.support.supports().count();
+            if n == 0 {
+                continue;
+            }
+            let mid = a.support.supports().map(|b| placement.centers[b as usize].xy()).sum::<nalgebra::Vector2<f64>>()
+                / n as f64;
+            let d = (placement.centers[a.prim as usize].xy() - mid).norm();
+            off.squared_sum += d * d;
+            off.max = off.max.max(d);
+        }
+        off
+    }
 }
 
 /// Why the search stopped.
@@ -98,6 +138,7 @@ pub fn search(problem: &Problem, settings: &Settings, cancel: &mut dyn FnMut() -
         rng: SmallRng::seed_from_u64(settings.planner.seed),
         best: None,
         best_at: 0,
+        success_at: None,
         stats: Stats::default(),
         scratch: Scratch::default(),
     };
@@ -139,6 +180,9 @@ struct Run<'a> {
     rng: SmallRng,
     best: Option<Candidate>,
     best_at: u64,
+    /// The rollout that first found a plan matching every detection that can be matched
+    /// without contradicting the image.
+    success_at: Option<u64>,
     stats: Stats,
     scratch: Scratch,
 }
@@ -147,12 +191,12 @@ impl Run<'_> {
     /// Whether the search should stop before the next rollout.
     fn should_stop(&self, started: Instant, cancel: &mut dyn FnMut() -> bool) -> Option<StopReason> {
         let s = self.settings;
-        // Reward 1 stops the search, as in the paper. Short of it, the bound on what can be
-        // matched stops it early, but only once the detections left out are not the ones an
-        // image-contradicting plan leaves out.
-        if let Some(best) = &self.best
-            && (best.matches.count() == self.problem.targets.len()
-                || (best.matches.count() >= self.problem.matchable && best.contradictions == 0))
+        // A plan matching every detection that can be matched stops the search (the paper's
+        // reward 1, or the bound on what can be matched), unless it contradicts the image: a
+        // plan with a plainly visible inferred primitive is not a success.
+        // Such a plan found, the search goes on a while for a more centred one.
+        if let (Some(best), Some(at)) = (&self.best, self.success_at)
+            && (best.off_centre.max <= self.problem.epsilon_m || self.stats.rollouts - at >= s.planner.refine_rollouts)
         {
             return Some(StopReason::Matched);
         }
@@ -162,11 +206,15 @@ impl Run<'_> {
         if cancel() {
             return Some(StopReason::Cancelled);
         }
-        if s.planner.patience_rollouts > 0
-            && self.best.is_some()
-            && self.stats.rollouts - self.best_at >= s.planner.patience_rollouts
-        {
-            return Some(StopReason::Patience);
+        if let Some(best) = &self.best {
+            let since = self.stats.rollouts - self.best_at;
+            let patience = s.planner.patience_rollouts;
+            let evidence = s.planner.evidence_patience_rollouts;
+            if (patience > 0 && since >= patience)
+                || (evidence > 0 && best.matches.count() >= self.problem.matchable && since >= evidence)
+            {
+                return Some(StopReason::Patience);
+            }
         }
         if let Some(limit) = s.time_limit
             && started.elapsed() >= limit
@@ -288,13 +336,29 @@ impl Run<'_> {
             let items = &mut self.scratch.items;
             shuffle(items, &mut self.rng);
             let mut chosen = None;
+            // A detection that could only stand off the middle of detected supports waits,
+            // half the time, for a hidden support to be built under it first.
+            let mut off_centre = None;
             if self.settings.planner.guided {
                 for item in items.iter().filter(|i| i.target.is_some()) {
                     self.scratch.actions.clear();
                     state.supports_for(problem, &self.rules, *item, None, &mut self.scratch.actions);
-                    if !self.scratch.actions.is_empty() {
-                        chosen = Some(self.scratch.actions[self.rng.random_range(0..self.scratch.actions.len())]);
+                    let actions = &mut self.scratch.actions;
+                    if actions.is_empty() {
+                        continue;
+                    }
+                    let pick = actions[self.rng.random_range(0..actions.len())];
+                    actions.retain(|a| state.off_centre(problem, a) <= problem.epsilon_m);
+                    if let Some(&a) = actions.get(self.rng.random_range(0..actions.len().max(1))) {
+                        chosen = Some(a);
                         break;
+                    }
+                    if off_centre.is_none() {
+                        if self.rng.random_bool(0.5) {
+                            chosen = Some(pick);
+                            break;
+                        }
+                        off_centre = Some(pick);
                     }
                 }
             }
@@ -333,6 +397,7 @@ impl Run<'_> {
                     chosen = Some(useful[self.rng.random_range(0..useful.len())]);
                 }
             }
+            chosen = chosen.or(off_centre);
             // Guided, a primitive an open detection of its type needs is inferred only when
             // nothing else can move.
             let guided = self.settings.planner.guided;
@@ -349,6 +414,12 @@ impl Run<'_> {
                 'items: for item in items.iter().filter(eligible) {
                     let mut kinds = SupportKind::ALL;
                     shuffle(&mut kinds, &mut self.rng);
+                    if guided {
+                        // No detection waits for it: a primitive left over goes on the table
+                        // where it can (its spot out of the camera's view), as people put
+                        // what is spare, not on top where the camera would have seen it.
+                        kinds.sort_by_key(|k| *k != SupportKind::Table);
+                    }
                     for kind in kinds {
                         self.scratch.actions.clear();
                         state.supports_for(problem, &self.rules, *item, Some(kind), &mut self.scratch.actions);
@@ -387,19 +458,27 @@ impl Run<'_> {
             }
         };
         let mut reward = matches.reward(self.settings.planner.reward);
-        if let Some(contradictions) = self.contender(&built, &placement, &matches) {
-            match self.stability(&built, &placement) {
-                Stability::Stands => self.keep(Candidate { state: built, placement, matches, contradictions }),
-                Stability::Falls { .. } => {
-                    self.stats.fell += 1;
-                    reward = 0.0;
-                    if let Ok((built, placement, matches)) = self.positioned(&state, Rigour::LoadPaths)
-                        && let Some(contradictions) = self.contender(&built, &placement, &matches)
-                        && self.stability(&built, &placement) == Stability::Stands
-                    {
-                        self.stats.repaired += 1;
-                        reward = matches.reward(self.settings.planner.reward);
-                        self.keep(Candidate { state: built, placement, matches, contradictions });
+        let off_centre = OffCentre::of(&built, &placement);
+        if let Some(contradictions) = self.consult(&built, &placement, &matches, &off_centre) {
+            reward = self.penalised(&matches, contradictions);
+            if self.beats(&matches, contradictions, &off_centre) {
+                match self.stability(&built, &placement) {
+                    Stability::Stands => {
+                        self.keep(Candidate { state: built, placement, matches, contradictions, off_centre })
+                    }
+                    Stability::Falls { .. } => {
+                        self.stats.fell += 1;
+                        reward = 0.0;
+                        if let Ok((built, placement, matches)) = self.positioned(&state, Rigour::LoadPaths)
+                            && let off_centre = OffCentre::of(&built, &placement)
+                            && let Some(contradictions) = self.consult(&built, &placement, &matches, &off_centre)
+                            && self.beats(&matches, contradictions, &off_centre)
+                            && self.stability(&built, &placement) == Stability::Stands
+                        {
+                            self.stats.repaired += 1;
+                            reward = self.penalised(&matches, contradictions);
+                            self.keep(Candidate { state: built, placement, matches, contradictions, off_centre });
+                        }
                     }
                 }
             }
@@ -423,20 +502,49 @@ impl Run<'_> {
         Ok((state, placement, matches))
     }
 
-    /// If a candidate would beat the best so far, its contradictions: it beats it by matching
-    /// more detections, or as many with fewer contradictions. The camera is consulted only
-    /// when that can decide.
-    fn contender(&mut self, state: &State, placement: &Placement, matches: &Matches) -> Option<usize> {
-        let count = matches.count();
-        let best = self.best.as_ref().map(|b| (b.matches.count(), b.contradictions));
-        if best.is_some_and(|(c, k)| count < c || (count == c && k == 0)) {
-            return None;
+    /// A candidate's contradictions ([`crate::evidence`]), if they can decide whether it
+    /// beats the best so far. One that matches fewer detections cannot, nor one matching as
+    /// many as a best without contradictions that is no more centred; for those the camera
+    /// is not consulted (ray casting costs far more than a rollout), and their reward is
+    /// what they match.
+    fn consult(
+        &mut self,
+        state: &State,
+        placement: &Placement,
+        matches: &Matches,
+        off_centre: &OffCentre,
+    ) -> Option<usize> {
+        if let Some(b) = &self.best {
+            let (count, best) = (matches.count(), b.matches.count());
+            let tied_with_clean = count == best
+                && b.contradictions == 0
+                && off_centre.squared_sum >= b.off_centre.squared_sum - OFF_CENTRE_TIE_M2;
+            if count < best || tied_with_clean {
+                return None;
+            }
         }
         self.stats.visibility_checks += 1;
         let p = &self.settings.planner;
-        let contradictions =
-            evidence::contradictions(self.problem, state, placement, p.inferred_visible_max, p.detected_visible_min);
-        best.is_none_or(|(c, k)| count > c || contradictions < k).then_some(contradictions)
+        Some(evidence::contradictions(self.problem, state, placement, p.inferred_visible_max, p.detected_visible_min))
+    }
+
+    /// Whether a candidate beats the best so far: it matches more detections, or as many with
+    /// fewer contradictions, or as many with as few and sits more centred.
+    fn beats(&self, matches: &Matches, contradictions: usize, off_centre: &OffCentre) -> bool {
+        self.best.as_ref().is_none_or(|b| {
+            let (count, best) = (matches.count(), b.matches.count());
+            count > best
+                || (count == best
+                    && (contradictions < b.contradictions
+                        || (contradictions == b.contradictions
+                            && off_centre.squared_sum < b.off_centre.squared_sum - OFF_CENTRE_TIE_M2)))
+        })
+    }
+
+    /// The reward of a candidate with `contradictions`.
+    fn penalised(&self, matches: &Matches, contradictions: usize) -> f64 {
+        let p = &self.settings.planner;
+        matches.reward_with(p.reward, contradictions, p.contradiction_penalty)
     }
 
     /// The exact static check of a candidate (and, by the settings, of its prefixes).
@@ -447,6 +555,12 @@ impl Run<'_> {
     }
 
     fn keep(&mut self, candidate: Candidate) {
+        if self.success_at.is_none()
+            && candidate.matches.count() >= self.problem.matchable
+            && candidate.contradictions == 0
+        {
+            self.success_at = Some(self.stats.rollouts);
+        }
         self.best = Some(candidate);
         self.best_at = self.stats.rollouts;
     }
@@ -461,6 +575,7 @@ pub fn random_build(problem: &Problem, settings: &Settings, seed: u64) -> State 
         rng: SmallRng::seed_from_u64(seed),
         best: None,
         best_at: 0,
+        success_at: None,
         stats: Stats::default(),
         scratch: Scratch::default(),
     };

@@ -155,6 +155,22 @@ impl State {
         Some(self.target[prim as usize]).filter(|&t| t != NONE)
     }
 
+    /// How far `action`'s detection would sit, horizontally, from the middle of its supports
+    /// when all of them are detected primitives; 0 when one is inferred (its place is free
+    /// to follow) or the action matches nothing.
+    pub fn off_centre(&self, problem: &Problem, action: &Action) -> f64 {
+        let Some(t) = action.target else { return 0.0 };
+        let (mut sum, mut n) = (Vector2::zeros(), 0usize);
+        for b in action.support.supports() {
+            match self.anchor(problem, b) {
+                Some(xy) => sum += xy,
+                None => return 0.0,
+            }
+            n += 1;
+        }
+        if n == 0 { 0.0 } else { (problem.targets[t as usize].position.xy() - sum / n as f64).norm() }
+    }
+
     fn anchor(&self, problem: &Problem, prim: u8) -> Option<Vector2<f64>> {
         let t = self.target[prim as usize];
         (t != NONE).then(|| problem.targets[t as usize].position.xy())

@@ -60,10 +60,14 @@ fn the_same_scene_settings_and_seed_give_the_same_plan_bit_for_bit() {
 
 #[test]
 fn the_three_qp_forms_find_the_same_plans() {
+    // Without the refinement for centred builds: it ranks builds by how centred they are,
+    // which the solvers' tolerances move a little, so each may keep another of the equally
+    // centred build orders it meets.
     let b = &structures()[1];
+    let base = Settings::default().with(|p| p.refine_rollouts = 0);
     let plans: Vec<_> = [QpForm::Decoupled, QpForm::DecoupledClarabel, QpForm::Coupled]
         .into_iter()
-        .map(|qp| solve(&b.synth.scene, &Settings { qp, ..Settings::default() }, &mut || false).unwrap().0)
+        .map(|qp| solve(&b.synth.scene, &Settings { qp, ..base.clone() }, &mut || false).unwrap().0)
         .collect();
     for p in &plans[1..] {
         assert_eq!(p.steps.len(), plans[0].steps.len());
@@ -365,35 +369,104 @@ fn an_inferred_primitive_in_plain_view_contradicts_the_image_and_one_hidden_does
     assert_eq!(count(a, &a.synth.scene), 0, "A as seen");
     // C's rear arch is inferred, behind the front one and under the deck.
     assert_eq!(count(c, &c.synth.scene), 0, "C as seen");
-    // Had the cube on top of A been seen tilted (an outlier), it is inferred, and where it
-    // stands it is in plain view.
+    // Had the cube on top of A been seen tilted (an outlier), it is inferred, in plain view;
+    // the tilted estimate where it stands explains it.
     let mut scene = a.synth.scene.clone();
     let cube = scene.target.iter().position(|d| d.type_name.as_str() == "cube-40").unwrap();
     let pose = scene.target[cube].pose;
     let tilt = nalgebra::UnitQuaternion::from_axis_angle(&nalgebra::Vector3::x_axis(), 0.5);
     scene.target[cube].pose = copycell_model::Pose::new(pose.position(), tilt * pose.rotation());
-    assert_eq!(count(a, &scene), 1, "A with its top cube an outlier");
+    assert_eq!(count(a, &scene), 0, "A with its top cube an outlier where it stands");
+    // Estimated 30 cm away, the outlier explains nothing there: the cube would have been seen.
+    let far = pose.position() + nalgebra::Vector3::new(0.0, 0.3, 0.0);
+    scene.target[cube].pose = copycell_model::Pose::new(far, tilt * pose.rotation());
+    assert_eq!(count(a, &scene), 1, "A with its top cube an outlier elsewhere");
     // Without a camera there is no evidence either way.
     scene.camera = None;
     assert_eq!(count(a, &scene), 0, "no camera");
 }
 
 #[test]
-fn a_false_positive_tying_a_true_detection_is_left_out_by_the_images_evidence() {
-    // gen-16: a phantom primitive floating beside the structure, on a hidden support, matches
-    // as many detections as the real one of its type it ties with. Only what the camera saw
-    // tells them apart (the phantom's support in plain view, or what it hides).
-    // (With seed 1 the search meets the tie; other seeds may never find the phantom's plan.)
-    let g = suite::generated(16);
-    let phantom = g.synth.sources.iter().position(|s| *s == copycell_planner::synth::Source::FalsePositive).unwrap();
-    let settings = Settings::default().seeded(1);
-    let (plan, _) = solve(&g.synth.scene, &settings, &mut || false).unwrap();
-    assert_eq!(plan.unmatched_detections, [phantom]);
-    verify(&g.synth.scene, &plan, &settings).unwrap();
+fn false_positives_beside_the_structure_are_left_out() {
+    // Every fifth generated scene has a phantom primitive floating beside the structure, on a
+    // hidden support. Matching it needs that support in view, or hides something that was
+    // seen; the plan leaves it out. (gen-1 is the exception the note of issue 8 records: its
+    // phantom ties a true detection whose own plan contradicts the image as much.)
+    let settings = Settings::default();
+    for k in [6, 11, 16, 21, 26] {
+        let g = suite::generated(k);
+        let phantom =
+            g.synth.sources.iter().position(|s| *s == copycell_planner::synth::Source::FalsePositive).unwrap();
+        let (plan, _) = solve(&g.synth.scene, &settings, &mut || false).unwrap();
+        assert!(plan.unmatched_detections.contains(&phantom), "gen-{k}: {:?}", plan.unmatched_detections);
+        assert!(plan.steps.iter().all(|s| s.detection != Some(phantom)));
+        verify(&g.synth.scene, &plan, &settings).unwrap();
+    }
+}
+
+#[test]
+fn a_plan_that_matches_every_detection_but_contradicts_the_image_does_not_stop_the_search() {
+    // gen-00: a plate and a pillar, hidden, stacked between a seen cube and a seen plate. Put
+    // the wide plate low, on the cube, and it sticks out in plain view; under the top plate it
+    // is hidden. Both orders match every detection.
+    use copycell_planner::evidence::contradictions;
+    use copycell_planner::fidelity::{TOLERANCE_M, fidelity};
+    let g = suite::generated(0);
+    let settings = Settings::default();
+    let (plan, outcome) = solve(&g.synth.scene, &settings, &mut || false).unwrap();
+    let best = outcome.best.as_ref().unwrap();
+    assert_eq!(best.contradictions, 0);
+    let f = fidelity(&g.synth, &plan, TOLERANCE_M);
+    assert_eq!((f.hidden_recovered, f.hidden_total), (2, 2), "{plan:#?}");
+    for s in plan.steps.iter().filter(|s| s.detection.is_none()) {
+        let v = s.visible_fraction.unwrap();
+        assert!(v <= settings.planner.inferred_visible_max, "{} would be seen: {v}", s.object);
+    }
+    // Blind to the image, the first plan matching every detection stops the search, and it
+    // puts the plate in view.
     let blind = settings.with(|p| {
         p.inferred_visible_max = 1.0;
         p.detected_visible_min = 0.0;
     });
-    let (plan, _) = solve(&g.synth.scene, &blind, &mut || false).unwrap();
-    assert!(plan.steps.iter().any(|s| s.detection == Some(phantom)), "without evidence the phantom is matched");
+    let problem = copycell_planner::Problem::new(&g.synth.scene, &settings).unwrap();
+    let (_, outcome) = solve(&g.synth.scene, &blind, &mut || false).unwrap();
+    let b = outcome.best.unwrap();
+    assert!(contradictions(&problem, &b.state, &b.placement, 0.5, 0.2) > 0);
+}
+
+#[test]
+fn leftover_inferred_primitives_stand_near_the_structure_out_of_the_cameras_view() {
+    // gen-16 and gen-24: primitives that neither carry nor rest on a detection go to a spot
+    // hidden behind the detections, the nearest one, not far aside or to the origin.
+    let settings = Settings::default();
+    for k in [16, 24] {
+        let g = suite::generated(k);
+        let (plan, _) = solve(&g.synth.scene, &settings, &mut || false).unwrap();
+        let seen: Vec<nalgebra::Vector2<f64>> = g.synth.scene.target.iter().map(|d| d.pose.position().xy()).collect();
+        let centroid = seen.iter().sum::<nalgebra::Vector2<f64>>() / seen.len() as f64;
+        let inferred: Vec<_> = plan.steps.iter().filter(|s| s.detection.is_none()).collect();
+        assert!(!inferred.is_empty());
+        for s in inferred {
+            let v = s.visible_fraction.unwrap();
+            assert!(v <= settings.planner.inferred_visible_max, "gen-{k} {}: seen {v}", s.object);
+            let d = (s.place.position().xy() - centroid).norm();
+            assert!(d <= 0.2, "gen-{k} {}: {d:.3} m from the detections", s.object);
+        }
+    }
+}
+
+#[test]
+fn refining_keeps_searching_past_the_first_success_for_a_more_centred_build() {
+    // B is matched whole at the first rollout. Refinement goes on, and keeps a build at least
+    // as centred; without it the first one stands.
+    let b = &structures()[1];
+    let first = Settings::default();
+    let refined = first.with(|p| p.refine_rollouts = 100);
+    let (_, plain) = solve(&b.synth.scene, &first, &mut || false).unwrap();
+    let (_, more) = solve(&b.synth.scene, &refined, &mut || false).unwrap();
+    assert_eq!(plain.stats.rollouts, 1);
+    assert!(more.stats.rollouts > 1 && more.stats.rollouts <= 101, "{}", more.stats.rollouts);
+    let (p, m) = (plain.best.unwrap(), more.best.unwrap());
+    assert_eq!((m.matches.count(), m.contradictions), (p.matches.count(), 0));
+    assert!(m.off_centre.squared_sum <= p.off_centre.squared_sum, "{:?} vs {:?}", m.off_centre, p.off_centre);
 }

@@ -504,6 +504,20 @@ pub struct PlannerSection {
     /// in the plan (something the plan puts in front hides it) contradicts the image too, as
     /// it was seen. 0 turns it off.
     pub detected_visible_min: f64,
+    /// How contradictions enter the search's reward: each costs this many matched
+    /// detections' worth (dense reward: `(matched − penalty × contradictions) / detections`,
+    /// at least 0; sparse: 1 only with every detection matched and no contradiction). 0 keeps
+    /// them out of the reward; they still rank plans and still keep the search going.
+    pub contradiction_penalty: f64,
+    /// Once a plan matches every detection that can be matched, stop after this many
+    /// rollouts without one contradicting the image less (0: only `patience_rollouts`). The
+    /// image may contradict every plan: a detector also misses primitives in plain view.
+    pub evidence_patience_rollouts: u64,
+    /// Once a plan matches every detection that can be matched without contradicting the
+    /// image, go on for up to this many rollouts for one as good whose stacked primitives sit
+    /// nearer the middle of what carries them, as people build (0, the default: stop at the
+    /// first). Stops early when every one sits within the match tolerance of it.
+    pub refine_rollouts: u64,
 }
 
 impl Default for PlannerSection {
@@ -526,6 +540,9 @@ impl Default for PlannerSection {
             patience_rollouts: 5000,
             inferred_visible_max: 0.5,
             detected_visible_min: 0.2,
+            contradiction_penalty: 0.5,
+            evidence_patience_rollouts: 300,
+            refine_rollouts: 0,
         }
     }
 }
@@ -733,6 +750,12 @@ impl CellConfig {
             return Err(InputError::field(
                 "planner.detected_visible_min",
                 format!("{} must lie in [0, 1)", pl.detected_visible_min),
+            ));
+        }
+        if !(pl.contradiction_penalty.is_finite() && (0.0..=1.0).contains(&pl.contradiction_penalty)) {
+            return Err(InputError::field(
+                "planner.contradiction_penalty",
+                format!("{} must lie in [0, 1]", pl.contradiction_penalty),
             ));
         }
         if !(pl.max_tilt_deg.is_finite() && (0.0..=90.0).contains(&pl.max_tilt_deg)) {

@@ -14,6 +14,7 @@ use crate::{MessageError, check_count, stored_count};
 
 pub const MAX_STEPS: usize = 64;
 const NO_DETECTION: i32 = -1;
+const NO_VISIBILITY: f64 = -1.0;
 
 #[derive(Clone, Copy, Debug, ZeroCopySend, Zeroable, Serialize, Deserialize, JsonSchema, NoUninit)]
 #[repr(C)]
@@ -28,6 +29,8 @@ pub struct StepMsg {
     pub reserved: u8,
     /// Index into the scene's target, or -1 for an inferred object.
     pub detection: i32,
+    /// The fraction the scene's camera would see, in [0, 1], or -1 if not given.
+    pub visible_fraction: f64,
     pub pick: PoseMsg,
     pub place: PoseMsg,
 }
@@ -60,7 +63,7 @@ pub struct PlanMsg {
     pub steps: [StepMsg; MAX_STEPS],
 }
 
-message!(PlanMsg, version 1, "plan");
+message!(PlanMsg, version 2, "plan");
 
 const OPERATORS: [Operator; 4] = [Operator::PutOnTable, Operator::PutOn, Operator::PutOnAlongX, Operator::PutOnAlongY];
 const STATUSES: [PlanStatus; 3] = [PlanStatus::Solved, PlanStatus::Partial, PlanStatus::Failed];
@@ -99,6 +102,13 @@ impl PlanMsg {
                 None => NO_DETECTION,
                 Some(d) => {
                     i32::try_from(d).map_err(|_| MessageError::invalid(what("detection")(), "index too large"))?
+                }
+            };
+            slot.visible_fraction = match s.visible_fraction {
+                None => NO_VISIBILITY,
+                Some(v) if v.is_finite() && (0.0..=1.0).contains(&v) => v,
+                Some(v) => {
+                    return Err(MessageError::invalid(what("visible_fraction")(), format!("{v} is not in [0, 1]")));
                 }
             };
             slot.pick = PoseMsg::from_pose(&s.pick);
@@ -140,6 +150,13 @@ impl PlanMsg {
                 detection,
                 pick: s.pick.to_pose(what("pick"))?,
                 place: s.place.to_pose(what("place"))?,
+                visible_fraction: match s.visible_fraction {
+                    NO_VISIBILITY => None,
+                    v if v.is_finite() && (0.0..=1.0).contains(&v) => Some(v),
+                    v => {
+                        return Err(MessageError::invalid(what("visible_fraction")(), format!("{v} is not in [0, 1]")));
+                    }
+                },
             });
         }
         let unmatched = self.unmatched_detections

@@ -59,6 +59,10 @@ pub struct Step {
     pub detection: Option<usize>,
     pub pick: Pose,
     pub place: Pose,
+    /// Added here: the fraction of the object's projected area the scene's camera would see
+    /// in the planned structure, in [0, 1]. Written for inferred objects when the scene has
+    /// a camera: an inferred object the camera would see much of is one it should have seen.
+    pub visible_fraction: Option<f64>,
 }
 
 #[derive(Clone, Debug, PartialEq)]
@@ -99,6 +103,8 @@ pub struct StepJson {
     pub detection: Option<usize>,
     pub pick: PoseJson,
     pub place: PoseJson,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub visible_fraction: Option<f64>,
 }
 
 impl Plan {
@@ -138,6 +144,11 @@ impl Plan {
                     ));
                 }
                 let name = |field: String, text: &str| Name::new(text).map_err(|r| InputError::field(field, r));
+                if let Some(v) = s.visible_fraction
+                    && !(v.is_finite() && (0.0..=1.0).contains(&v))
+                {
+                    return Err(InputError::field(format!("{at}.visible_fraction"), format!("{v} must lie in [0, 1]")));
+                }
                 Ok(Step {
                     object: name(format!("{at}.object"), &s.object)?,
                     type_name: name(format!("{at}.type"), &s.type_name)?,
@@ -152,6 +163,7 @@ impl Plan {
                     detection: s.detection,
                     pick: Pose::from_json(&s.pick).map_err(|e| e.within(&format!("{at}.pick")))?,
                     place: Pose::from_json(&s.place).map_err(|e| e.within(&format!("{at}.place")))?,
+                    visible_fraction: s.visible_fraction,
                 })
             })
             .collect::<Result<Vec<_>, InputError>>()?;
@@ -188,6 +200,7 @@ impl Plan {
                     detection: s.detection,
                     pick: s.pick.to_json(),
                     place: s.place.to_json(),
+                    visible_fraction: s.visible_fraction,
                 })
                 .collect(),
             unmatched_detections: self.unmatched_detections.clone(),
@@ -243,6 +256,16 @@ mod tests {
         let mut other = plan.clone();
         other.seed = 1;
         assert_ne!(plan.id(), other.id());
+    }
+
+    #[test]
+    fn a_visible_fraction_round_trips_and_one_out_of_range_is_named() {
+        let with = PLAN.replacen(r#""detection": null,"#, r#""detection": null, "visible_fraction": 0.25,"#, 1);
+        let plan = Plan::from_json_str(&with).unwrap();
+        assert_eq!(plan.steps[0].visible_fraction, Some(0.25));
+        assert_eq!(Plan::from_json_str(&plan.to_json_string()).unwrap(), plan);
+        let e = Plan::from_json_str(&with.replace("0.25", "1.5")).unwrap_err();
+        assert_eq!(e.field.as_deref(), Some("steps[0].visible_fraction"));
     }
 
     #[test]

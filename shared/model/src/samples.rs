@@ -90,6 +90,7 @@ pub fn plan(n: usize) -> Plan {
                         Vector3::new(0.5, 0.2, 0.015 + 0.03 * i as f64),
                         UnitQuaternion::from_euler_angles(0.0, 0.0, 0.3),
                     ),
+                    visible_fraction: (i % 2 == 1).then_some(0.125 * (i % 8) as f64),
                 }
             })
             .collect(),
