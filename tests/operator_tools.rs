@@ -277,6 +277,17 @@ fn replay(cell: &mut TestCell, recording: &Path, channels: &str, speed: &str) ->
     cell.spawn(cmd)
 }
 
+/// A child killed and reaped if the test ends first: a failed assertion must not leave a
+/// recorder running (holding, among others, whatever file locks the test runner held).
+struct Reaped(std::process::Child);
+
+impl Drop for Reaped {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
 #[test]
 fn a_recorded_build_replays_into_a_fresh_planner_and_a_fresh_motion() {
     // Record the demo's build: the recorder taps every channel of a running cell, then the
@@ -287,9 +298,9 @@ fn a_recorded_build_replays_into_a_fresh_planner_and_a_fresh_motion() {
     let recording = file(&recorded_cell, "build.mcap");
     let mut recorder = recorded_cell.command("copycell");
     recorder.arg("record").arg("--out").arg(&recording).arg("--config").arg(&recorded_cell.config_path);
-    let mut recorder = recorder.stdin(Stdio::null()).stderr(Stdio::piped()).spawn().unwrap();
+    let mut recorder = Reaped(recorder.stdin(Stdio::null()).stderr(Stdio::piped()).spawn().unwrap());
     let (tx, rx) = std::sync::mpsc::channel();
-    let stderr = recorder.stderr.take().unwrap();
+    let stderr = recorder.0.stderr.take().unwrap();
     // Read the recorder's every line, to its end, so that it never writes into a closed pipe.
     std::thread::spawn(move || {
         for line in std::io::BufRead::lines(std::io::BufReader::new(stderr)).map_while(Result::ok) {
@@ -314,8 +325,8 @@ fn a_recorded_build_replays_into_a_fresh_planner_and_a_fresh_motion() {
         (e.outcome == Outcome::BuildDone).then_some(())
     });
     // SAFETY: a plain signal to our own child.
-    unsafe { libc::kill(recorder.id() as libc::pid_t, libc::SIGINT) };
-    assert!(recorder.wait().unwrap().success());
+    unsafe { libc::kill(recorder.0.id() as libc::pid_t, libc::SIGINT) };
+    assert!(recorder.0.wait().unwrap().success());
     let (code, report, _) = tool(&recorded_cell, &["record", "--check", recording.to_str().unwrap()]);
     assert_eq!(code, 0, "{report}");
     let plans = recorded::<PlanMsg>(&recording, PLAN.name);
