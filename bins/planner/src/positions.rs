@@ -74,6 +74,13 @@ impl Placement {
         let ty = &problem.types[problem.prims[prim as usize].ty];
         WorldBox::primitive(&ty.size, state.rotated(prim), self.centers[prim as usize])
     }
+
+    /// The horizontal middle of what `support` names: the centre of one primitive, midway
+    /// between a bridge's two; `None` for the table.
+    pub fn middle_of(&self, support: Support) -> Option<Vector2<f64>> {
+        let n = support.supports().count();
+        (n > 0).then(|| support.supports().map(|b| self.centers[b as usize].xy()).sum::<Vector2<f64>>() / n as f64)
+    }
 }
 
 /// Which linear stability constraints the problem poses.

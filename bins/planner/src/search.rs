@@ -74,17 +74,18 @@ impl OffCentre {
     pub fn of(state: &State, placement: &Placement) -> OffCentre {
         let mut off = OffCentre::default();
         for a in &state.steps {
-            let n = a.support.supports().count();
-            if n == 0 {
-                continue;
+            if let Some(mid) = placement.middle_of(a.support) {
+                let d = (placement.centers[a.prim as usize].xy() - mid).norm();
+                off.squared_sum += d * d;
+                off.max = off.max.max(d);
             }
-            let mid = a.support.supports().map(|b| placement.centers[b as usize].xy()).sum::<nalgebra::Vector2<f64>>()
-                / n as f64;
-            let d = (placement.centers[a.prim as usize].xy() - mid).norm();
-            off.squared_sum += d * d;
-            off.max = off.max.max(d);
         }
         off
+    }
+
+    /// Whether this build is more centred than `other`, beyond [`OFF_CENTRE_TIE_M2`].
+    pub fn more_centred_than(&self, other: &OffCentre) -> bool {
+        self.squared_sum < other.squared_sum - OFF_CENTRE_TIE_M2
     }
 }
 
@@ -516,9 +517,8 @@ impl Run<'_> {
     ) -> Option<usize> {
         if let Some(b) = &self.best {
             let (count, best) = (matches.count(), b.matches.count());
-            let tied_with_clean = count == best
-                && b.contradictions == 0
-                && off_centre.squared_sum >= b.off_centre.squared_sum - OFF_CENTRE_TIE_M2;
+            let tied_with_clean =
+                count == best && b.contradictions == 0 && !off_centre.more_centred_than(&b.off_centre);
             if count < best || tied_with_clean {
                 return None;
             }
@@ -536,8 +536,7 @@ impl Run<'_> {
             count > best
                 || (count == best
                     && (contradictions < b.contradictions
-                        || (contradictions == b.contradictions
-                            && off_centre.squared_sum < b.off_centre.squared_sum - OFF_CENTRE_TIE_M2)))
+                        || (contradictions == b.contradictions && off_centre.more_centred_than(&b.off_centre))))
         })
     }
 

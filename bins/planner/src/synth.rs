@@ -416,11 +416,7 @@ pub fn random_truth(library: &Library, n: usize, rng: &mut SmallRng, settings: &
                 for _ in 0..RECENTRE_ROUNDS {
                     let mut again = trial.clone();
                     for a in &next.steps {
-                        let n = a.support.supports().count();
-                        if n > 0 {
-                            let mid =
-                                a.support.supports().map(|b| placement.centers[b as usize].xy()).sum::<Vector2<f64>>()
-                                    / n as f64;
+                        if let Some(mid) = placement.middle_of(a.support) {
                             again[a.prim as usize].xy = mid + trial_jitter[a.prim as usize];
                         }
                     }
