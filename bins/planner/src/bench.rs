@@ -342,6 +342,9 @@ pub fn bench(options: &BenchOptions, base: &Settings) -> String {
             p.detected_visible_min = 0.0;
         });
         let blind_runs: Vec<Run> = (0..options.generated).map(|k| run_one(&suite::generated(k), &blind)).collect();
+        // And with it, but without the polish of the best build's inferred primitives.
+        let rough = base.with(|p| p.polish_moves = 0);
+        let rough_runs: Vec<Run> = (0..options.generated).map(|k| run_one(&suite::generated(k), &rough)).collect();
         let _ = writeln!(
             out,
             "\n### Copy fidelity on the generated suite (within {:.0} cm, one to one by type and turn)\n",
@@ -351,7 +354,9 @@ pub fn bench(options: &BenchOptions, base: &Settings) -> String {
             out,
             "| negative evidence | success | copy fidelity, mean | hidden recovered | median ms | slowest ms |\n|---|---|---|---|---|---|"
         );
-        for (name, runs) in [("on (the default)", &runs), ("off", &blind_runs)] {
+        for (name, runs) in
+            [("on (the default)", &runs), ("on, no polish (`polish_moves = 0`)", &rough_runs), ("off", &blind_runs)]
+        {
             let fid: Vec<f64> = runs.iter().map(|r| r.fidelity.copy()).collect();
             let (hidden, hidden_total) =
                 runs.iter().fold((0, 0), |(a, b), r| (a + r.fidelity.hidden_recovered, b + r.fidelity.hidden_total));

@@ -120,11 +120,52 @@ pub fn hiding_spots(
     spots
 }
 
-/// How much a candidate contradicts the image (0 without a camera): the inferred primitives
-/// the camera would see more than `inferred_max` of, and the matched ones it would see less
-/// than `detected_min` of (something the plan puts in front hides what was seen). An inferred
-/// primitive whose box holds a tilted estimate of its type (an outlier, not matched) was
-/// seen, and contradicts nothing.
+/// What the scene's camera says of one candidate.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Evidence {
+    /// The primitives whose visibility contradicts the image ([`judge`]).
+    pub contradictions: usize,
+    /// The summed fraction the camera would see of the inferred primitives no outlier
+    /// explains: of two plans that contradict the image as little, the one whose hidden
+    /// primitives the camera would see less of explains better why it missed them.
+    pub inferred_seen: f64,
+}
+
+/// How much a candidate contradicts the image (nothing without a camera): the inferred
+/// primitives the camera would see more than `inferred_max` of, and the matched ones it
+/// would see less than `detected_min` of (something the plan puts in front hides what was
+/// seen). An inferred primitive whose box holds a tilted estimate of its type (an outlier,
+/// not matched) was seen, and contradicts nothing.
+pub fn judge(
+    problem: &Problem,
+    state: &State,
+    placement: &Placement,
+    inferred_max: f64,
+    detected_min: f64,
+) -> Evidence {
+    let mut evidence = Evidence::default();
+    let Some(camera) = &problem.camera else { return evidence };
+    let boxes = boxes(problem, state, placement);
+    for p in 0..problem.n() {
+        let matched = state.target_of(p as u8).is_some();
+        if matched && detected_min <= 0.0 {
+            continue;
+        }
+        if !matched && (inferred_max >= 1.0 || explained_by_outlier(problem, &boxes[p], p)) {
+            continue;
+        }
+        let seen = visibility(camera, &boxes, p, SAMPLES).fraction();
+        if matched {
+            evidence.contradictions += usize::from(seen < detected_min);
+        } else {
+            evidence.inferred_seen += seen;
+            evidence.contradictions += usize::from(seen > inferred_max);
+        }
+    }
+    evidence
+}
+
+/// [`judge`]'s count of contradictions alone.
 pub fn contradictions(
     problem: &Problem,
     state: &State,
@@ -132,22 +173,7 @@ pub fn contradictions(
     inferred_max: f64,
     detected_min: f64,
 ) -> usize {
-    let Some(camera) = &problem.camera else { return 0 };
-    let boxes = boxes(problem, state, placement);
-    (0..problem.n())
-        .filter(|&p| {
-            let matched = state.target_of(p as u8).is_some();
-            if (matched && detected_min <= 0.0) || (!matched && inferred_max >= 1.0) {
-                return false;
-            }
-            let seen = visibility(camera, &boxes, p, SAMPLES).fraction();
-            if matched {
-                seen < detected_min
-            } else {
-                seen > inferred_max && !explained_by_outlier(problem, &boxes[p], p)
-            }
-        })
-        .count()
+    judge(problem, state, placement, inferred_max, detected_min).contradictions
 }
 
 /// The fraction of each primitive the scene's camera would see in the candidate, `None`

@@ -23,6 +23,7 @@ pub mod fidelity;
 #[cfg(feature = "physics")]
 pub mod physics;
 pub mod plan_output;
+pub mod polish;
 pub mod positions;
 pub mod problem;
 pub mod render;

@@ -11,20 +11,25 @@ use crate::strips::State;
 pub struct Matches {
     /// For each target, the primitive that matches it within `epsilon_m`.
     pub by_target: Vec<Option<u8>>,
+    /// The sum of the squared distances of the matched primitives from their detections
+    /// (m²): how closely the structure explains what was seen.
+    pub residual_m2: f64,
 }
 
 impl Matches {
     pub fn of(problem: &Problem, state: &State, placement: &Placement) -> Matches {
         let mut by_target = vec![None; problem.targets.len()];
+        let mut residual_m2 = 0.0;
         for step in &state.steps {
             if let Some(t) = step.target {
                 let d = (placement.centers[step.prim as usize] - problem.targets[t as usize].position).norm();
                 if d <= problem.epsilon_m {
                     by_target[t as usize] = Some(step.prim);
+                    residual_m2 += d * d;
                 }
             }
         }
-        Matches { by_target }
+        Matches { by_target, residual_m2 }
     }
 
     pub fn count(&self) -> usize {

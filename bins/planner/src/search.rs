@@ -28,6 +28,7 @@ use rand::rngs::SmallRng;
 use rand::{Rng, SeedableRng};
 
 use crate::evidence;
+use crate::polish;
 use crate::positions::{Placement, PlacementError, Rigour, place_as};
 use crate::problem::Problem;
 use crate::reward::Matches;
@@ -40,10 +41,10 @@ const UCT_C: f64 = std::f64::consts::SQRT_2;
 /// Hidden supports within this of the best fit to a wanted top are equally good (m).
 const NEAR_MISS_M: f64 = 0.002;
 
-/// Builds whose squared off-centre sums differ by less than this are equally centred (m²):
-/// a centimetre squared, far above what the solvers' tolerances move an inferred primitive,
-/// so that every solver ranks builds alike.
-const OFF_CENTRE_TIE_M2: f64 = 1e-4;
+/// Builds whose untidiness ([`untidiness`]) differs by less than this are equally tidy (m²):
+/// half a centimetre squared, far above what the solvers' tolerances move an inferred
+/// primitive, so that every solver ranks builds alike.
+const UNTIDY_TIE_M2: f64 = 2.5e-5;
 
 /// A complete, physically valid candidate.
 #[derive(Clone, Debug)]
@@ -55,6 +56,23 @@ pub struct Candidate {
     pub contradictions: usize,
     /// How far its stacked primitives sit from the middle of what carries them ([`OffCentre`]).
     pub off_centre: OffCentre,
+    /// What ranks candidates that explain the image equally well ([`untidiness`]).
+    pub untidiness: f64,
+}
+
+/// How untidy a build is (m²): its stacked primitives' squared off-centre sum ([`OffCentre`])
+/// plus its matched primitives' squared distances from their detections. Of two builds that
+/// match as many detections with as few contradictions, the tidier one is the likelier copy:
+/// people build centred, and the true structure puts each detected primitive where it was
+/// seen (a hidden cube under a detection explains its height exactly, a brick a centimetre
+/// short only within the tolerance).
+pub fn untidiness(off_centre: &OffCentre, matches: &Matches) -> f64 {
+    off_centre.squared_sum + matches.residual_m2
+}
+
+/// Whether untidiness `a` is below `b` beyond [`UNTIDY_TIE_M2`].
+fn tidier(a: f64, b: f64) -> bool {
+    a < b - UNTIDY_TIE_M2
 }
 
 /// How far a build's stacked primitives sit, horizontally, from the middle of their
@@ -81,11 +99,6 @@ impl OffCentre {
             }
         }
         off
-    }
-
-    /// Whether this build is more centred than `other`, beyond [`OFF_CENTRE_TIE_M2`].
-    pub fn more_centred_than(&self, other: &OffCentre) -> bool {
-        self.squared_sum < other.squared_sum - OFF_CENTRE_TIE_M2
     }
 }
 
@@ -119,6 +132,9 @@ pub struct Stats {
     pub repaired: u64,
     pub solves: u64,
     pub tree_nodes: usize,
+    /// Builds the polish placed ([`crate::polish`]), and how many of them became the best.
+    pub polish_moves: u64,
+    pub polished: u64,
 }
 
 #[derive(Clone, Debug)]
@@ -140,6 +156,7 @@ pub fn search(problem: &Problem, settings: &Settings, cancel: &mut dyn FnMut() -
         best: None,
         best_at: 0,
         success_at: None,
+        kept: 0,
         stats: Stats::default(),
         scratch: Scratch::default(),
     };
@@ -147,6 +164,9 @@ pub fn search(problem: &Problem, settings: &Settings, cancel: &mut dyn FnMut() -
         Search::Mcts => run.mcts(started, cancel),
         Search::Random => run.random(started, cancel),
     };
+    if !matches!(stop, StopReason::Cancelled | StopReason::TimeLimit) {
+        run.polish();
+    }
     Outcome { best: run.best, stats: run.stats, stop, elapsed_ms: started.elapsed().as_secs_f64() * 1e3 }
 }
 
@@ -184,6 +204,8 @@ struct Run<'a> {
     /// The rollout that first found a plan matching every detection that can be matched
     /// without contradicting the image.
     success_at: Option<u64>,
+    /// How many candidates have become the best.
+    kept: u64,
     stats: Stats,
     scratch: Scratch,
 }
@@ -440,14 +462,22 @@ impl Run<'_> {
     }
 
     /// Places, scores and (if it would be the best so far) checks one complete candidate;
-    /// returns the reward to backpropagate. A candidate that would be the best but falls
-    /// gets one repair: the same operators placed under [`Rigour::LoadPaths`].
+    /// returns the reward to backpropagate.
     fn evaluate(&mut self, state: State) -> f64 {
         self.stats.rollouts += 1;
+        let reward = self.judge(&state);
+        self.stats.reward_sum += reward;
+        reward
+    }
+
+    /// Places and scores a complete candidate, and keeps it if it beats the best so far and
+    /// stands; returns its reward. A candidate that would be the best but falls gets one
+    /// repair: the same operators placed under [`Rigour::LoadPaths`].
+    fn judge(&mut self, state: &State) -> f64 {
         if !state.is_complete(self.problem) {
             return 0.0;
         }
-        let (built, placement, matches) = match self.positioned(&state, Rigour::Paper) {
+        let (built, placement, matches) = match self.positioned(state, Rigour::Paper) {
             Ok(c) => c,
             Err(PlacementError::Penetrating) => {
                 self.stats.penetrating += 1;
@@ -459,33 +489,61 @@ impl Run<'_> {
             }
         };
         let mut reward = matches.reward(self.settings.planner.reward);
-        let off_centre = OffCentre::of(&built, &placement);
-        if let Some(contradictions) = self.consult(&built, &placement, &matches, &off_centre) {
-            reward = self.penalised(&matches, contradictions);
-            if self.beats(&matches, contradictions, &off_centre) {
-                match self.stability(&built, &placement) {
-                    Stability::Stands => {
-                        self.keep(Candidate { state: built, placement, matches, contradictions, off_centre })
-                    }
-                    Stability::Falls { .. } => {
-                        self.stats.fell += 1;
-                        reward = 0.0;
-                        if let Ok((built, placement, matches)) = self.positioned(&state, Rigour::LoadPaths)
-                            && let off_centre = OffCentre::of(&built, &placement)
-                            && let Some(contradictions) = self.consult(&built, &placement, &matches, &off_centre)
-                            && self.beats(&matches, contradictions, &off_centre)
-                            && self.stability(&built, &placement) == Stability::Stands
-                        {
-                            self.stats.repaired += 1;
-                            reward = self.penalised(&matches, contradictions);
-                            self.keep(Candidate { state: built, placement, matches, contradictions, off_centre });
-                        }
-                    }
-                }
+        let Some(candidate) = self.scored(built, placement, matches) else { return reward };
+        reward = self.penalised(&candidate.matches, candidate.contradictions);
+        if !self.beats(&candidate) {
+            return reward;
+        }
+        if self.stability(&candidate.state, &candidate.placement) == Stability::Stands {
+            self.keep(candidate);
+            return reward;
+        }
+        self.stats.fell += 1;
+        if let Ok((built, placement, matches)) = self.positioned(state, Rigour::LoadPaths)
+            && let Some(repaired) = self.scored(built, placement, matches)
+            && self.beats(&repaired)
+            && self.stability(&repaired.state, &repaired.placement) == Stability::Stands
+        {
+            self.stats.repaired += 1;
+            let reward = self.penalised(&repaired.matches, repaired.contradictions);
+            self.keep(repaired);
+            return reward;
+        }
+        0.0
+    }
+
+    /// A placed build as a candidate, with its contradictions of the image, if they can
+    /// decide whether it beats the best so far. One that matches fewer detections cannot,
+    /// nor one matching as many as a best without contradictions that is no tidier; for those
+    /// the camera is not consulted (ray casting costs far more than a rollout), and their
+    /// reward is what they match.
+    fn scored(&mut self, state: State, placement: Placement, matches: Matches) -> Option<Candidate> {
+        let off_centre = OffCentre::of(&state, &placement);
+        let untidiness = untidiness(&off_centre, &matches);
+        if let Some(b) = &self.best {
+            let (count, best) = (matches.count(), b.matches.count());
+            let tied_with_clean = count == best && b.contradictions == 0 && !tidier(untidiness, b.untidiness);
+            if count < best || tied_with_clean {
+                return None;
             }
         }
-        self.stats.reward_sum += reward;
-        reward
+        self.stats.visibility_checks += 1;
+        let p = &self.settings.planner;
+        let seen = evidence::judge(self.problem, &state, &placement, p.inferred_visible_max, p.detected_visible_min);
+        let untidiness = untidiness + p.inferred_seen_cost_m2 * seen.inferred_seen;
+        Some(Candidate { state, placement, matches, contradictions: seen.contradictions, off_centre, untidiness })
+    }
+
+    /// Whether a candidate beats the best so far: it matches more detections, or as many with
+    /// fewer contradictions, or as many with as few and is tidier.
+    fn beats(&self, c: &Candidate) -> bool {
+        self.best.as_ref().is_none_or(|b| {
+            let (count, best) = (c.matches.count(), b.matches.count());
+            count > best
+                || (count == best
+                    && (c.contradictions < b.contradictions
+                        || (c.contradictions == b.contradictions && tidier(c.untidiness, b.untidiness))))
+        })
     }
 
     /// Positions for a complete build, in the build order they need, and what they match.
@@ -501,43 +559,6 @@ impl Run<'_> {
         };
         let matches = Matches::of(self.problem, &state, &placement);
         Ok((state, placement, matches))
-    }
-
-    /// A candidate's contradictions ([`crate::evidence`]), if they can decide whether it
-    /// beats the best so far. One that matches fewer detections cannot, nor one matching as
-    /// many as a best without contradictions that is no more centred; for those the camera
-    /// is not consulted (ray casting costs far more than a rollout), and their reward is
-    /// what they match.
-    fn consult(
-        &mut self,
-        state: &State,
-        placement: &Placement,
-        matches: &Matches,
-        off_centre: &OffCentre,
-    ) -> Option<usize> {
-        if let Some(b) = &self.best {
-            let (count, best) = (matches.count(), b.matches.count());
-            let tied_with_clean =
-                count == best && b.contradictions == 0 && !off_centre.more_centred_than(&b.off_centre);
-            if count < best || tied_with_clean {
-                return None;
-            }
-        }
-        self.stats.visibility_checks += 1;
-        let p = &self.settings.planner;
-        Some(evidence::contradictions(self.problem, state, placement, p.inferred_visible_max, p.detected_visible_min))
-    }
-
-    /// Whether a candidate beats the best so far: it matches more detections, or as many with
-    /// fewer contradictions, or as many with as few and sits more centred.
-    fn beats(&self, matches: &Matches, contradictions: usize, off_centre: &OffCentre) -> bool {
-        self.best.as_ref().is_none_or(|b| {
-            let (count, best) = (matches.count(), b.matches.count());
-            count > best
-                || (count == best
-                    && (contradictions < b.contradictions
-                        || (contradictions == b.contradictions && off_centre.more_centred_than(&b.off_centre))))
-        })
     }
 
     /// The reward of a candidate with `contradictions`.
@@ -562,6 +583,31 @@ impl Run<'_> {
         }
         self.best = Some(candidate);
         self.best_at = self.stats.rollouts;
+        self.kept += 1;
+    }
+
+    /// Climbs from the best build by local moves on its inferred primitives
+    /// ([`crate::polish`]), taking the first that beats it, until none does or
+    /// `polish_moves` builds were placed.
+    fn polish(&mut self) {
+        let budget = self.settings.planner.polish_moves;
+        'climb: while let Some(best) = &self.best {
+            let state = best.state.clone();
+            let moves = polish::moves(self.problem, &state);
+            let kept = self.kept;
+            for mv in moves {
+                if self.stats.polish_moves >= budget {
+                    break 'climb;
+                }
+                let Some(next) = polish::apply(self.problem, &self.rules, &state, mv) else { continue };
+                self.stats.polish_moves += 1;
+                self.judge(&next);
+            }
+            if self.kept == kept {
+                break;
+            }
+            self.stats.polished += 1;
+        }
     }
 }
 
@@ -575,6 +621,7 @@ pub fn random_build(problem: &Problem, settings: &Settings, seed: u64) -> State 
         best: None,
         best_at: 0,
         success_at: None,
+        kept: 0,
         stats: Stats::default(),
         scratch: Scratch::default(),
     };

@@ -354,17 +354,18 @@ fn the_operator_filter_admits_every_step_of_each_suite_structures_own_build() {
 
 #[test]
 fn an_inferred_primitive_in_plain_view_contradicts_the_image_and_one_hidden_does_not() {
-    use copycell_planner::evidence::contradictions;
+    use copycell_planner::evidence::{Evidence, judge};
     use copycell_planner::positions::place;
     let settings = Settings::default();
-    let count = |s: &BenchScene, scene: &copycell_model::Scene| {
+    let evidence = |s: &BenchScene, scene: &copycell_model::Scene| -> Evidence {
         let problem = copycell_planner::Problem::new(scene, &settings).unwrap();
         let mut synth = s.synth.clone();
         synth.scene = scene.clone();
         let state = copycell_planner::synth::truth_build(&synth, &problem);
         let placement = place(&problem, &settings, &state).unwrap();
-        contradictions(&problem, &state, &placement, 0.5, 0.2)
+        judge(&problem, &state, &placement, 0.5, 0.2)
     };
+    let count = |s: &BenchScene, scene: &copycell_model::Scene| evidence(s, scene).contradictions;
     let [a, _, c] = &structures()[..] else { panic!("three structures") };
     assert_eq!(count(a, &a.synth.scene), 0, "A as seen");
     // C's rear arch is inferred, behind the front one and under the deck.
@@ -376,14 +377,16 @@ fn an_inferred_primitive_in_plain_view_contradicts_the_image_and_one_hidden_does
     let pose = scene.target[cube].pose;
     let tilt = nalgebra::UnitQuaternion::from_axis_angle(&nalgebra::Vector3::x_axis(), 0.5);
     scene.target[cube].pose = copycell_model::Pose::new(pose.position(), tilt * pose.rotation());
-    assert_eq!(count(a, &scene), 0, "A with its top cube an outlier where it stands");
+    assert_eq!(evidence(a, &scene), Evidence::default(), "A with its top cube an outlier where it stands");
     // Estimated 30 cm away, the outlier explains nothing there: the cube would have been seen.
     let far = pose.position() + nalgebra::Vector3::new(0.0, 0.3, 0.0);
     scene.target[cube].pose = copycell_model::Pose::new(far, tilt * pose.rotation());
-    assert_eq!(count(a, &scene), 1, "A with its top cube an outlier elsewhere");
+    let seen = evidence(a, &scene);
+    assert_eq!(seen.contradictions, 1, "A with its top cube an outlier elsewhere");
+    assert!(seen.inferred_seen > 0.5 && seen.inferred_seen <= 1.0, "{seen:?}");
     // Without a camera there is no evidence either way.
     scene.camera = None;
-    assert_eq!(count(a, &scene), 0, "no camera");
+    assert_eq!(evidence(a, &scene), Evidence::default(), "no camera");
 }
 
 #[test]
@@ -468,5 +471,48 @@ fn refining_keeps_searching_past_the_first_success_for_a_more_centred_build() {
     assert!(more.stats.rollouts > 1 && more.stats.rollouts <= 101, "{}", more.stats.rollouts);
     let (p, m) = (plain.best.unwrap(), more.best.unwrap());
     assert_eq!((m.matches.count(), m.contradictions), (p.matches.count(), 0));
-    assert!(m.off_centre.squared_sum <= p.off_centre.squared_sum, "{:?} vs {:?}", m.off_centre, p.off_centre);
+    assert!(m.untidiness <= p.untidiness, "{} vs {}", m.untidiness, p.untidiness);
+}
+
+#[test]
+fn the_polish_turns_and_swaps_hidden_primitives_into_a_tidier_copy_that_explains_as_much() {
+    use copycell_planner::fidelity::{TOLERANCE_M, fidelity};
+    use copycell_planner::polish::{self, Move};
+    // gen-13's first build lays the hidden plate under the cube column along x, across the
+    // neighbouring brick, whose box pushes it 4 cm aside; turned, it sits under what it
+    // carries, where the original has it.
+    let g = suite::generated(13);
+    let polished = Settings::default();
+    let rough = polished.with(|p| p.polish_moves = 0);
+    let (rough_plan, r) = solve(&g.synth.scene, &rough, &mut || false).unwrap();
+    let (plan, p) = solve(&g.synth.scene, &polished, &mut || false).unwrap();
+    assert_eq!((r.stats.polish_moves, r.stats.polished), (0, 0));
+    assert!(p.stats.polish_moves > 0 && p.stats.polished > 0, "{:?}", p.stats);
+    assert!(p.stats.polish_moves <= polished.planner.polish_moves);
+    assert_eq!(p.stats.rollouts, r.stats.rollouts, "the polish comes after the search");
+    let (rb, pb) = (r.best.unwrap(), p.best.unwrap());
+    assert!(pb.matches.count() >= rb.matches.count() && pb.contradictions <= rb.contradictions);
+    assert!(pb.untidiness < rb.untidiness, "{} vs {}", pb.untidiness, rb.untidiness);
+    let recovered = |plan| fidelity(&g.synth, plan, TOLERANCE_M).hidden_recovered;
+    assert!(recovered(&plan) > recovered(&rough_plan), "{} vs {}", recovered(&plan), recovered(&rough_plan));
+    verify(&g.synth.scene, &plan, &polished).unwrap();
+    // A swap that would move a detection off the height it was seen at is no neighbour: the
+    // hidden cube under the brick column may trade places with the hidden plate under it
+    // (the column keeps its height), not with the plate under the other column, 2 cm thinner.
+    let problem = copycell_planner::Problem::new(&g.synth.scene, &polished).unwrap();
+    let rules = Rules::new(&problem, &polished);
+    let (mut kept, mut refused) = (0, 0);
+    for m in polish::moves(&problem, &rb.state).into_iter().filter(|m| matches!(m, Move::Exchange { .. })) {
+        match polish::apply(&problem, &rules, &rb.state, m) {
+            None => refused += 1,
+            Some(next) => {
+                kept += 1;
+                for a in next.steps.iter().filter(|a| a.target.is_some()) {
+                    let seen = problem.targets[a.target.unwrap() as usize].position.z;
+                    assert!((next.z(a.prim) - seen).abs() <= problem.epsilon_m, "{m:?}");
+                }
+            }
+        }
+    }
+    assert!(kept > 0 && refused > 0, "{kept} kept, {refused} refused");
 }

@@ -518,6 +518,16 @@ pub struct PlannerSection {
     /// nearer the middle of what carries them, as people build (0, the default: stop at the
     /// first). Stops early when every one sits within the match tolerance of it.
     pub refine_rollouts: u64,
+    /// Once the search stops, at most this many neighbouring builds placed to polish the
+    /// best: its inferred primitives turned, or two of different types swapped, keeping a
+    /// neighbour that explains the image as well and is tidier (0: off).
+    pub polish_moves: u64,
+    /// Of plans that match as many detections with as few contradictions, the tidier wins:
+    /// its stacked primitives nearer the middle of their supports and its matched ones
+    /// nearer their detections (summed squares, m²), plus this much for each whole inferred
+    /// primitive the camera would see (m² per unit of visible fraction; 0: visibility does
+    /// not rank them).
+    pub inferred_seen_cost_m2: f64,
 }
 
 impl Default for PlannerSection {
@@ -543,6 +553,8 @@ impl Default for PlannerSection {
             contradiction_penalty: 0.5,
             evidence_patience_rollouts: 300,
             refine_rollouts: 0,
+            polish_moves: 200,
+            inferred_seen_cost_m2: 1e-3,
         }
     }
 }
