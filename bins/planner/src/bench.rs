@@ -11,7 +11,7 @@ use std::time::Instant;
 
 use copycell_model::Plan;
 
-use crate::fidelity::{Fidelity, TOLERANCE_M, fidelity};
+use crate::fidelity::{Fidelity, TOLERANCE_M, fidelity, true_build_plan};
 use crate::plan_output::solve;
 use crate::positions;
 use crate::problem::Problem;
@@ -371,6 +371,28 @@ pub fn bench(options: &BenchOptions, base: &Settings) -> String {
                 median(&times),
                 times.iter().copied().fold(0.0, f64::max)
             );
+        }
+        // The ceiling: the true build, placed as this planner places any build.
+        let (mut fid, mut hidden, mut hidden_total, mut unplaced) = (Vec::new(), 0, 0, Vec::new());
+        for k in 0..options.generated {
+            let g = suite::generated(k);
+            match true_build_plan(&g.synth, base) {
+                Some(plan) => {
+                    let f = fidelity(&g.synth, &plan, TOLERANCE_M);
+                    fid.push(f.copy());
+                    (hidden, hidden_total) = (hidden + f.hidden_recovered, hidden_total + f.hidden_total);
+                }
+                None => unplaced.push(g.name),
+            }
+        }
+        let _ = writeln!(
+            out,
+            "| the true build, placed by this planner (its ceiling) | — | {:.3} | {hidden}/{hidden_total} ({:.0} %) | — | — |",
+            mean_std(&fid).0,
+            100.0 * hidden as f64 / hidden_total.max(1) as f64
+        );
+        if !unplaced.is_empty() {
+            let _ = writeln!(out, "the QP could not place the true build of {unplaced:?}: left out of the ceiling");
         }
         if base.planner.palm_clearance {
             let fingers_only = base.with(|p| p.palm_clearance = false);

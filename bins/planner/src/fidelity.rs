@@ -10,7 +10,14 @@
 
 use copycell_model::Plan;
 
-use crate::synth::{Source, Synthesized};
+use crate::evidence;
+use crate::plan_output::to_plan;
+use crate::positions::{Placement, Rigour, place_as};
+use crate::problem::Problem;
+use crate::reward::Matches;
+use crate::search::{Candidate, OffCentre, Outcome, Stats, StopReason, untidiness};
+use crate::settings::Settings;
+use crate::synth::{Source, Synthesized, truth_build};
 
 /// How close a placed primitive must be to its true position to count (m).
 pub const TOLERANCE_M: f64 = 0.02;
@@ -89,6 +96,31 @@ fn augment(t: usize, candidates: &[Vec<usize>], owner: &mut [Option<usize>], vis
     false
 }
 
+/// The plan this planner would make had its search found the true build: the synthesiser's
+/// own operators, placed by the planner's QP (inferred primitives pulled towards its
+/// estimates, as in any candidate). No ranking of builds recovers more than this, so its
+/// fidelity is the ceiling of the planner's on the scene. `None` if the QP cannot place it.
+pub fn true_build_plan(synth: &Synthesized, settings: &Settings) -> Option<Plan> {
+    let problem = Problem::new(&synth.scene, settings).ok()?;
+    let state = truth_build(synth, &problem);
+    let placement = place_as(&problem, settings, &state, Rigour::Paper).ok()?;
+    let (state, placement) = if placement.in_operator_order() {
+        (state, placement)
+    } else {
+        let reordered = state.reordered(&problem, &placement.order);
+        let order = (0..reordered.steps.len()).collect();
+        (reordered, Placement { order, ..placement })
+    };
+    let matches = Matches::of(&problem, &state, &placement);
+    let p = &settings.planner;
+    let seen = evidence::judge(&problem, &state, &placement, p.inferred_visible_max, p.detected_visible_min);
+    let off_centre = OffCentre::of(&state, &placement);
+    let untidiness = untidiness(&off_centre, &matches) + p.inferred_seen_cost_m2 * seen.inferred_seen;
+    let best = Candidate { state, placement, matches, contradictions: seen.contradictions, off_centre, untidiness };
+    let outcome = Outcome { best: Some(best), stats: Stats::default(), stop: StopReason::Matched, elapsed_ms: 0.0 };
+    Some(to_plan(&problem, settings, &outcome))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -132,5 +164,17 @@ mod tests {
             augment(t, &candidates, &mut owner, &mut [false; 2]);
         }
         assert_eq!(owner, vec![Some(1), Some(0)]);
+    }
+
+    #[test]
+    fn the_true_build_recovers_every_detected_primitive_and_the_hidden_ones_under_them() {
+        // C: the rear arch is hidden, its legs under the deck; placed by the planner's own
+        // QP the true build recovers all of it, detected and hidden.
+        let c = &suite::paper_structures()[2];
+        let plan = true_build_plan(&c.synth, &Settings::default()).unwrap();
+        let f = fidelity(&c.synth, &plan, TOLERANCE_M);
+        assert_eq!(plan.steps.len(), c.synth.truth.prims.len());
+        assert!(f.hidden_total > 0);
+        assert_eq!((f.recovered, f.hidden_recovered), (f.total, f.hidden_total), "{f:?}");
     }
 }

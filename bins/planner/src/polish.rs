@@ -1,16 +1,22 @@
-//! Local moves on a finished build's inferred primitives, for the search's polish.
+//! Local moves on a finished build, for the search's polish.
 //!
 //! The search stops at the first build that explains the image, and the rollout that found
-//! it chose its hidden primitives' types and yaws at random among those that fit.
-//! Often a neighbouring build explains the image as well and is tidier
+//! it chose its hidden primitives' types and yaws, and everyone's supports, at random among
+//! those that fit. Often a neighbouring build explains the image as well and is tidier
 //! ([`crate::search::untidiness`]): a hidden plate turned the other way sits centred under
 //! what it carries instead of pushed aside by a neighbour; a hidden cube and a hidden brick
-//! swapped give a detection the height it was seen at. These moves list
-//! such neighbours; the search places and scores them as it does its rollouts, and keeps one
-//! only if it beats the best.
+//! swapped give a detection the height it was seen at; a detected plate resting off the end
+//! of one detected plate bridges two of them. These moves list such neighbours; the search
+//! places and scores them as it does its rollouts, and keeps one only if it beats the best.
 
+use copycell_geometry::Axis;
+
+use crate::positions::Placement;
 use crate::problem::Problem;
 use crate::strips::{Action, Rules, State, Support};
+
+/// Supports whose tops differ by less than this give the same height (m).
+const SAME_HEIGHT_M: f64 = 1e-6;
 
 /// One local change to a complete build.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -20,11 +26,16 @@ pub enum Move {
     /// Swap two inferred primitives of different types: each takes the other's place in
     /// the build and carries what the other carried.
     Exchange { a: u8, b: u8 },
+    /// Rest primitive `prim`, detected or inferred, on `support` instead, at the same
+    /// height, so that nothing above it moves up or down.
+    Rest { prim: u8, support: Support },
 }
 
-/// Every move on `state`'s inferred primitives, in a fixed order: turns first (they keep
-/// every height), then exchanges.
-pub fn moves(problem: &Problem, state: &State) -> Vec<Move> {
+/// Every move on `state`, in a fixed order: turns of its inferred primitives first (they
+/// keep every height), then exchanges of them, then new supports for any primitive.
+/// `placement` is where the build stands, which tells a new bridge's lower support from its
+/// higher.
+pub fn moves(problem: &Problem, state: &State, placement: &Placement) -> Vec<Move> {
     let inferred: Vec<&Action> = state.steps.iter().filter(|a| a.target.is_none()).collect();
     let square = |a: &Action| problem.types[problem.prims[a.prim as usize].ty].square;
     let mut out: Vec<Move> = inferred.iter().filter(|a| !square(a)).map(|a| Move::Turn { prim: a.prim }).collect();
@@ -35,29 +46,99 @@ pub fn moves(problem: &Problem, state: &State) -> Vec<Move> {
             }
         }
     }
+    // What carries something once built.
+    let n = problem.n();
+    let mut carries = vec![false; n];
+    for a in &state.steps {
+        for b in a.support.supports() {
+            carries[b as usize] = true;
+        }
+    }
+    for a in &state.steps {
+        let bottom = match a.support {
+            Support::Table => problem.table_z,
+            Support::On(b) | Support::Along { low: b, .. } => state.top(problem, b),
+        };
+        let above = carried_by(state, n, a.prim);
+        // What it could rest on instead: what carries nothing yet (or only it), not above it,
+        // with its top where its bottom is.
+        let free = |b: u8| {
+            b != a.prim
+                && !above[b as usize]
+                && (!carries[b as usize] || a.support.supports().any(|s| s == b))
+                && (state.top(problem, b) - bottom).abs() <= SAME_HEIGHT_M
+        };
+        let legs: Vec<u8> = (0..n as u8).filter(|&b| free(b)).collect();
+        let mut rest = |support: Support| {
+            if support != a.support {
+                out.push(Move::Rest { prim: a.prim, support });
+            }
+        };
+        if (bottom - problem.table_z).abs() <= SAME_HEIGHT_M {
+            rest(Support::Table);
+        }
+        for &b in &legs {
+            rest(Support::On(b));
+        }
+        for (i, &b) in legs.iter().enumerate() {
+            for &c in &legs[i + 1..] {
+                for axis in Axis::BOTH {
+                    let k = axis.index();
+                    let (cb, cc) = (placement.centers[b as usize][k], placement.centers[c as usize][k]);
+                    let (low, high) = if cb <= cc { (b, c) } else { (c, b) };
+                    rest(Support::Along { axis, low, high });
+                }
+            }
+        }
+    }
     out
 }
 
-/// `state` with `mv` made, if the changed build passes the operator filter step by step, in
-/// the same order.
+/// Which of the `n` primitives `prim` carries, directly or through others.
+fn carried_by(state: &State, n: usize, prim: u8) -> Vec<bool> {
+    let mut above = vec![false; n];
+    let mut grew = true;
+    while grew {
+        grew = false;
+        for a in &state.steps {
+            let on_it = a.support.supports().any(|b| b == prim || above[b as usize]);
+            if on_it && !above[a.prim as usize] {
+                above[a.prim as usize] = true;
+                grew = true;
+            }
+        }
+    }
+    above
+}
+
+/// `state` with `mv` made, if the changed build passes the operator filter step by step. Its
+/// steps keep their order, except that a primitive waits for its new supports.
 pub fn apply(problem: &Problem, rules: &Rules, state: &State, mv: Move) -> Option<State> {
     let swap = |p: u8| match mv {
         Move::Exchange { a, b } if p == a => b,
         Move::Exchange { a, b } if p == b => a,
         _ => p,
     };
-    let changed = state.steps.iter().map(|step| {
-        let support = match step.support {
-            Support::Table => Support::Table,
-            Support::On(b) => Support::On(swap(b)),
-            Support::Along { axis, low, high } => Support::Along { axis, low: swap(low), high: swap(high) },
-        };
-        let rotated = step.rotated != matches!(mv, Move::Turn { prim } if prim == step.prim);
-        Action { prim: swap(step.prim), rotated, support, ..*step }
-    });
+    let mut changed: Vec<Action> = state
+        .steps
+        .iter()
+        .map(|step| {
+            let support = match (mv, step.support) {
+                (Move::Rest { prim, support }, _) if prim == step.prim => support,
+                (_, Support::Table) => Support::Table,
+                (_, Support::On(b)) => Support::On(swap(b)),
+                (_, Support::Along { axis, low, high }) => Support::Along { axis, low: swap(low), high: swap(high) },
+            };
+            let rotated = step.rotated != matches!(mv, Move::Turn { prim } if prim == step.prim);
+            Action { prim: swap(step.prim), rotated, support, ..*step }
+        })
+        .collect();
+    // Build in the old order, each step as soon as what it rests on stands.
     let mut next = State::new();
-    for action in changed {
-        if !next.admissible(problem, rules, &action) {
+    while !changed.is_empty() {
+        let ready = changed.iter().position(|a| a.support.supports().all(|b| next.is_placed(b)))?;
+        let action = changed.remove(ready);
+        if !action.support.supports().all(|b| next.is_clear(b)) || !next.admissible(problem, rules, &action) {
             return None;
         }
         next.apply(problem, action);

@@ -157,6 +157,11 @@ pub fn search(problem: &Problem, settings: &Settings, cancel: &mut dyn FnMut() -
         best_at: 0,
         success_at: None,
         kept: 0,
+        standing: stability::Standing::new(
+            settings.planner.friction,
+            settings.planner.stability_margin_m,
+            settings.planner.check_prefixes,
+        ),
         stats: Stats::default(),
         scratch: Scratch::default(),
     };
@@ -206,6 +211,8 @@ struct Run<'a> {
     success_at: Option<u64>,
     /// How many candidates have become the best.
     kept: u64,
+    /// The structures the exact check found standing.
+    standing: stability::Standing,
     stats: Stats,
     scratch: Scratch,
 }
@@ -570,8 +577,7 @@ impl Run<'_> {
     /// The exact static check of a candidate (and, by the settings, of its prefixes).
     fn stability(&mut self, state: &State, placement: &Placement) -> Stability {
         self.stats.stability_checks += 1;
-        let p = &self.settings.planner;
-        stability::check(self.problem, state, placement, p.friction, p.stability_margin_m, p.check_prefixes)
+        self.standing.check(self.problem, state, placement)
     }
 
     fn keep(&mut self, candidate: Candidate) {
@@ -586,14 +592,14 @@ impl Run<'_> {
         self.kept += 1;
     }
 
-    /// Climbs from the best build by local moves on its inferred primitives
-    /// ([`crate::polish`]), taking the first that beats it, until none does or
-    /// `polish_moves` builds were placed.
+    /// Climbs from the best build by local moves ([`crate::polish`]): places every neighbour
+    /// of it, keeps the best of those that beat it (and stand), and goes on from there, until
+    /// none does or `polish_moves` builds were placed.
     fn polish(&mut self) {
         let budget = self.settings.planner.polish_moves;
         'climb: while let Some(best) = &self.best {
             let state = best.state.clone();
-            let moves = polish::moves(self.problem, &state);
+            let moves = polish::moves(self.problem, &state, &best.placement);
             let kept = self.kept;
             for mv in moves {
                 if self.stats.polish_moves >= budget {
@@ -622,6 +628,11 @@ pub fn random_build(problem: &Problem, settings: &Settings, seed: u64) -> State 
         best_at: 0,
         success_at: None,
         kept: 0,
+        standing: stability::Standing::new(
+            settings.planner.friction,
+            settings.planner.stability_margin_m,
+            settings.planner.check_prefixes,
+        ),
         stats: Stats::default(),
         scratch: Scratch::default(),
     };

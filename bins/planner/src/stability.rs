@@ -7,7 +7,12 @@
 //! equilibrium: a linear feasibility problem, solved by clarabel. The rectangles are first
 //! shrunk by the stability margin, so a structure that passes keeps its centres of mass at
 //! least that far inside their support regions. With `check_prefixes` every intermediate
-//! structure of the build order is checked, since the arm builds them all.
+//! structure of the build order is checked, since the arm builds them all. Bodies that do not
+//! touch share no force, so each prefix needs an LP only over the group of touching
+//! primitives its newest step joins; a search remembers the prefixes found standing
+//! ([`Standing`]).
+
+use std::collections::HashSet;
 
 use nalgebra::Vector3;
 
@@ -37,14 +42,99 @@ pub fn check(
     margin: f64,
     prefixes: bool,
 ) -> Stability {
-    let n = state.steps.len();
-    let lengths: Vec<usize> = if prefixes { (1..=n).collect() } else { vec![n] };
-    for k in lengths {
-        if !stands(problem, state, placement, k, friction, margin) {
-            return Stability::Falls { steps: k };
+    Standing::new(friction, margin, prefixes).check(problem, state, placement)
+}
+
+/// [`check`] for many candidates of one problem, remembering the structures found standing,
+/// each by its exact contents: the steps' primitives, supports and yaws, and their centres to
+/// the bit. One search checks many candidates that share their first steps (a polished build
+/// differs from the one it came from in one primitive), and an unchanged prefix needs no
+/// second LP.
+#[derive(Clone, Debug)]
+pub struct Standing {
+    friction: f64,
+    margin: f64,
+    prefixes: bool,
+    standing: HashSet<Vec<u64>>,
+}
+
+/// Words describing one step of a placed build, for [`Standing`].
+const WORDS_PER_STEP: usize = 5;
+
+impl Standing {
+    pub fn new(friction: f64, margin: f64, prefixes: bool) -> Standing {
+        Standing { friction, margin, prefixes, standing: HashSet::new() }
+    }
+
+    /// [`check`], skipping the structures already found standing and remembering those
+    /// found now.
+    pub fn check(&mut self, problem: &Problem, state: &State, placement: &Placement) -> Stability {
+        let (friction, margin) = (self.friction, self.margin);
+        let n = state.steps.len();
+        let mut key = Vec::with_capacity(WORDS_PER_STEP * n);
+        for step in &state.steps {
+            let (kind, a, b) = match step.support {
+                Support::Table => (0, 0, 0),
+                Support::On(b) => (1, b, 0),
+                Support::Along { axis, low, high } => (2 + axis.index() as u64, low, high),
+            };
+            let c = placement.centers[step.prim as usize];
+            key.extend([
+                u64::from(step.prim) | kind << 8 | u64::from(a) << 16 | u64::from(b) << 24,
+                u64::from(step.rotated),
+                c.x.to_bits(),
+                c.y.to_bits(),
+                c.z.to_bits(),
+            ]);
+        }
+        if !self.prefixes {
+            return if stands(problem, state, placement, n, friction, margin) {
+                Stability::Stands
+            } else {
+                Stability::Falls { steps: n }
+            };
+        }
+        // Bodies in different groups of touching primitives share no force: a structure stands
+        // if each group does. So once the first k − 1 steps stand, the first k do if the group
+        // the k-th step joins does; the others are as they were. A lone primitive on the table
+        // stands (its centre of mass is the middle of its contact).
+        for k in 1..=n {
+            let prefix = &key[..WORDS_PER_STEP * k];
+            if self.standing.contains(prefix) {
+                continue;
+            }
+            let group = group_of(state, k);
+            let alone_on_table =
+                group.iter().filter(|&&g| g).count() == 1 && state.steps[k - 1].support == Support::Table;
+            if !alone_on_table && !stands_in(problem, state, placement, k, Some(&group), friction, margin) {
+                return Stability::Falls { steps: k };
+            }
+            self.standing.insert(prefix.to_vec());
+        }
+        Stability::Stands
+    }
+}
+
+/// Which of the first `k` steps touch the `k`-th, through the primitives they rest on or
+/// that rest on them (not through the table).
+fn group_of(state: &State, k: usize) -> Vec<bool> {
+    let steps = &state.steps[..k];
+    let step_of = |prim: u8| steps.iter().position(|s| s.prim == prim);
+    let mut group = vec![false; k];
+    group[k - 1] = true;
+    let mut grew = true;
+    while grew {
+        grew = false;
+        for (i, step) in steps.iter().enumerate() {
+            for j in step.support.supports().filter_map(step_of) {
+                if group[i] != group[j] {
+                    (group[i], group[j]) = (true, true);
+                    grew = true;
+                }
+            }
         }
     }
-    Stability::Stands
+    group
 }
 
 struct Contact {
@@ -56,10 +146,25 @@ struct Contact {
 
 /// Whether the first `k` steps stand.
 pub fn stands(problem: &Problem, state: &State, placement: &Placement, k: usize, friction: f64, margin: f64) -> bool {
+    stands_in(problem, state, placement, k, None, friction, margin)
+}
+
+/// Whether the bodies of `group` (all of the first `k` steps if `None`) stand, given that
+/// none of them touches a body outside it except the table.
+fn stands_in(
+    problem: &Problem,
+    state: &State,
+    placement: &Placement,
+    k: usize,
+    group: Option<&[bool]>,
+    friction: f64,
+    margin: f64,
+) -> bool {
     let steps = &state.steps[..k];
     let body_of = |prim: u8| steps.iter().position(|s| s.prim == prim);
+    let member = |b: usize| group.is_none_or(|g| g[b]);
     let mut contacts = Vec::new();
-    for (b, step) in steps.iter().enumerate() {
+    for (b, step) in steps.iter().enumerate().filter(|&(b, _)| member(b)) {
         let upper = placement.world_box(problem, state, step.prim);
         let lowers: Vec<Option<u8>> = match step.support {
             Support::Table => vec![None],
@@ -117,7 +222,7 @@ pub fn stands(problem: &Problem, state: &State, placement: &Placement, k: usize,
             }
         }
     }
-    for (b, step) in steps.iter().enumerate() {
+    for (b, step) in steps.iter().enumerate().filter(|&(b, _)| member(b)) {
         let prim = step.prim as usize;
         let mass = problem.types[problem.prims[prim].ty].mass_kg;
         let com = placement.centers[prim];

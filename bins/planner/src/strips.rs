@@ -137,12 +137,18 @@ impl State {
         self.rotated[prim as usize]
     }
 
+    /// Whether `prim` is placed with nothing resting on it yet (the paper's Clear).
+    pub fn is_clear(&self, prim: u8) -> bool {
+        self.clear & (1 << prim) != 0
+    }
+
     /// The chain of primitives under `prim` reached through single supports, `prim` first.
     pub fn column(&self, prim: u8) -> impl Iterator<Item = u8> + '_ {
         std::iter::successors(Some(prim), |&p| Some(self.below[p as usize]).filter(|&b| b != NONE))
     }
 
-    fn top(&self, problem: &Problem, prim: u8) -> f64 {
+    /// The height of a placed primitive's top.
+    pub fn top(&self, problem: &Problem, prim: u8) -> f64 {
         self.z[prim as usize] + problem.types[problem.prims[prim as usize].ty].size.z / 2.0
     }
 

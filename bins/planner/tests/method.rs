@@ -280,6 +280,40 @@ fn the_load_path_constraints_repair_many_builds_the_papers_constraints_let_fall(
 }
 
 #[test]
+fn prefixes_checked_group_by_group_and_remembered_fall_where_whole_prefixes_do() {
+    use copycell_planner::positions::{Placement, Rigour, place_as};
+    use copycell_planner::problem::Problem;
+    use copycell_planner::search::random_build;
+    use copycell_planner::stability::{self, Stability, Standing};
+    // The rollouts' builds, a third of which fall somewhere on the way: each prefix checked
+    // whole, by one LP over every body, against the check the search makes (only the group
+    // the newest step joins, lone primitives on the table taken as standing, prefixes met
+    // before remembered).
+    let settings = Settings::default();
+    let (friction, margin) = (settings.planner.friction, settings.planner.stability_margin_m);
+    let new = || Standing::new(friction, margin, true);
+    let (mut falls, mut remembered) = (0, new());
+    for scene in [structures().swap_remove(2), suite::generated(29), suite::generated(17)] {
+        let problem = Problem::new(&scene.synth.scene, &settings).unwrap();
+        for seed in 0..40 {
+            let state = random_build(&problem, &settings, seed);
+            let Ok(p) = place_as(&problem, &settings, &state, Rigour::Paper) else { continue };
+            let built = state.reordered(&problem, &p.order);
+            let p = Placement { order: (0..built.steps.len()).collect(), ..p };
+            let whole = (1..=built.steps.len())
+                .find(|&k| !stability::stands(&problem, &built, &p, k, friction, margin))
+                .map_or(Stability::Stands, |steps| Stability::Falls { steps });
+            falls += usize::from(whole != Stability::Stands);
+            assert_eq!(stability::check(&problem, &built, &p, friction, margin, true), whole, "seed {seed}");
+            assert_eq!(remembered.check(&problem, &built, &p), whole, "seed {seed}, remembered");
+            assert_eq!(remembered.check(&problem, &built, &p), whole, "seed {seed}, asked twice");
+        }
+        remembered = new();
+    }
+    assert!(falls >= 10, "the builds exercise too few falls: {falls}");
+}
+
+#[test]
 fn a_blocked_detection_asks_for_the_supports_the_hidden_primitives_can_stack_to() {
     use copycell_planner::problem::Problem;
     use copycell_planner::strips::State;
@@ -502,7 +536,9 @@ fn the_polish_turns_and_swaps_hidden_primitives_into_a_tidier_copy_that_explains
     let problem = copycell_planner::Problem::new(&g.synth.scene, &polished).unwrap();
     let rules = Rules::new(&problem, &polished);
     let (mut kept, mut refused) = (0, 0);
-    for m in polish::moves(&problem, &rb.state).into_iter().filter(|m| matches!(m, Move::Exchange { .. })) {
+    for m in
+        polish::moves(&problem, &rb.state, &rb.placement).into_iter().filter(|m| matches!(m, Move::Exchange { .. }))
+    {
         match polish::apply(&problem, &rules, &rb.state, m) {
             None => refused += 1,
             Some(next) => {
