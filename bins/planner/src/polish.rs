@@ -23,8 +23,9 @@ const SAME_HEIGHT_M: f64 = 1e-6;
 pub enum Move {
     /// Turn inferred primitive `prim` a quarter turn (its `rotated` flag).
     Turn { prim: u8 },
-    /// Swap two inferred primitives of different types: each takes the other's place in
-    /// the build and carries what the other carried.
+    /// Swap two primitives of different types, one of them at least inferred: each takes
+    /// the other's place in the build and carries what the other carried (a detection's
+    /// place taken by a primitive of another type is no longer matched).
     Exchange { a: u8, b: u8 },
     /// Rest primitive `prim`, detected or inferred, on `support` instead, at the same
     /// height, so that nothing above it moves up or down.
@@ -39,9 +40,10 @@ pub fn moves(problem: &Problem, state: &State, placement: &Placement) -> Vec<Mov
     let inferred: Vec<&Action> = state.steps.iter().filter(|a| a.target.is_none()).collect();
     let square = |a: &Action| problem.types[problem.prims[a.prim as usize].ty].square;
     let mut out: Vec<Move> = inferred.iter().filter(|a| !square(a)).map(|a| Move::Turn { prim: a.prim }).collect();
-    for (i, x) in inferred.iter().enumerate() {
-        for y in &inferred[i + 1..] {
-            if problem.prims[x.prim as usize].ty != problem.prims[y.prim as usize].ty {
+    let ty = |p: u8| problem.prims[p as usize].ty;
+    for (i, x) in state.steps.iter().enumerate() {
+        for y in &state.steps[i + 1..] {
+            if (x.target.is_none() || y.target.is_none()) && ty(x.prim) != ty(y.prim) {
                 out.push(Move::Exchange { a: x.prim, b: y.prim });
             }
         }
@@ -130,15 +132,37 @@ pub fn apply(problem: &Problem, rules: &Rules, state: &State, mv: Move) -> Optio
                 (_, Support::Along { axis, low, high }) => Support::Along { axis, low: swap(low), high: swap(high) },
             };
             let rotated = step.rotated != matches!(mv, Move::Turn { prim } if prim == step.prim);
-            Action { prim: swap(step.prim), rotated, support, ..*step }
+            // A primitive of another type in a detection's place no longer matches it.
+            let target = step.target.filter(|_| swap(step.prim) == step.prim);
+            Action { prim: swap(step.prim), target, rotated, support }
         })
         .collect();
-    // Build in the old order, each step as soon as what it rests on stands.
+    let mut open: Vec<bool> =
+        (0..problem.targets.len()).map(|t| changed.iter().all(|a| a.target != Some(t as u8))).collect();
+    // Build in the old order, each step as soon as what it rests on stands. An inferred
+    // primitive that can match a detection nothing matches takes it (the first, turned as
+    // it was seen): a swap that frees a detection's height gives it its primitive.
     let mut next = State::new();
     while !changed.is_empty() {
         let ready = changed.iter().position(|a| a.support.supports().all(|b| next.is_placed(b)))?;
-        let action = changed.remove(ready);
-        if !action.support.supports().all(|b| next.is_clear(b)) || !next.admissible(problem, rules, &action) {
+        let mut action = changed.remove(ready);
+        if !action.support.supports().all(|b| next.is_clear(b)) {
+            return None;
+        }
+        if action.target.is_none() {
+            let ty = problem.prims[action.prim as usize].ty;
+            let claim = (0..problem.targets.len()).find_map(|t| {
+                let target = &problem.targets[t];
+                let rotated = target.rotated && !problem.types[ty].square;
+                let claimed = Action { target: Some(t as u8), rotated, ..action };
+                (open[t] && target.ty == ty && next.admissible(problem, rules, &claimed)).then_some((t, claimed))
+            });
+            if let Some((t, claimed)) = claim {
+                open[t] = false;
+                action = claimed;
+            }
+        }
+        if !next.admissible(problem, rules, &action) {
             return None;
         }
         next.apply(problem, action);

@@ -427,9 +427,14 @@ fn an_inferred_primitive_in_plain_view_contradicts_the_image_and_one_hidden_does
 fn false_positives_beside_the_structure_are_left_out() {
     // Every fifth generated scene has a phantom primitive floating beside the structure, on a
     // hidden support. Matching it needs that support in view, or hides something that was
-    // seen; the plan leaves it out. (gen-1 is the exception the note of issue 8 records: its
-    // phantom ties a true detection whose own plan contradicts the image as much.)
+    // seen; the plan leaves it out, and matches every true detection. (gen-1 is the exception
+    // the note of issue 8 records: its phantom ties a true detection whose own plan needs a
+    // hidden cube in plain view, where the detector missed it.)
     let settings = Settings::default();
+    let matches_every_true_detection = |g: &BenchScene, plan: &copycell_model::Plan| {
+        let matched: Vec<usize> = plan.steps.iter().filter_map(|s| s.detection).collect();
+        g.synth.true_detections().iter().all(|d| matched.contains(d))
+    };
     for k in [6, 11, 16, 21, 26] {
         let g = suite::generated(k);
         let phantom =
@@ -437,8 +442,16 @@ fn false_positives_beside_the_structure_are_left_out() {
         let (plan, _) = solve(&g.synth.scene, &settings, &mut || false).unwrap();
         assert!(plan.unmatched_detections.contains(&phantom), "gen-{k}: {:?}", plan.unmatched_detections);
         assert!(plan.steps.iter().all(|s| s.detection != Some(phantom)));
+        assert!(matches_every_true_detection(&g, &plan), "gen-{k}: {:?}", plan.unmatched_detections);
         verify(&g.synth.scene, &plan, &settings).unwrap();
     }
+    // gen-6's search ends matching the phantom, a cube, and stands a column of detections on
+    // a hidden brick where the original has a cube, 1 cm lower: the detection in the column's
+    // middle is left out. The polish swaps the phantom's cube and that brick; the column's
+    // hidden brick then stands at the detection's height, and takes it.
+    let g = suite::generated(6);
+    let (rough, _) = solve(&g.synth.scene, &settings.with(|p| p.polish_moves = 0), &mut || false).unwrap();
+    assert!(!matches_every_true_detection(&g, &rough), "{:?}", rough.unmatched_detections);
 }
 
 #[test]
