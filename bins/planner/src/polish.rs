@@ -6,8 +6,10 @@
 //! ([`crate::search::untidiness`]): a hidden plate turned the other way sits centred under
 //! what it carries instead of pushed aside by a neighbour; a hidden cube and a hidden brick
 //! swapped give a detection the height it was seen at; a detected plate resting off the end
-//! of one detected plate bridges two of them. These moves list such neighbours; the search
-//! places and scores them as it does its rollouts, and keeps one only if it beats the best.
+//! of one detected plate bridges two of them; a cube matched to a false positive, swapped
+//! with the hidden brick under a column, gives the column the height at which a detection
+//! left out takes the brick above. These moves list such neighbours; the search places and
+//! scores them as it does its rollouts, and keeps one only if it beats the best.
 
 use copycell_geometry::Axis;
 

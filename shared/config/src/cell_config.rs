@@ -519,8 +519,9 @@ pub struct PlannerSection {
     /// first). Stops early when every one sits within the match tolerance of it.
     pub refine_rollouts: u64,
     /// Once the search stops, at most this many neighbouring builds placed to polish the
-    /// best: its inferred primitives turned, or two of different types swapped, keeping a
-    /// neighbour that explains the image as well and is tidier (0: off).
+    /// best: an inferred primitive turned, two of different types swapped, or a primitive
+    /// resting on other supports, keeping a neighbour that explains the image better, or as
+    /// well and is tidier (0: off).
     pub polish_moves: u64,
     /// Of plans that match as many detections with as few contradictions, the tidier wins:
     /// its stacked primitives nearer the middle of their supports and its matched ones
