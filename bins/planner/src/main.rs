@@ -172,7 +172,7 @@ fn main() -> ExitCode {
                     );
                     let s = &outcome.stats;
                     eprintln!(
-                        "  {} infeasible, {} interpenetrating, {} stability checks, {} visibility checks, {} fell ({} repaired), {} solves, {} tree nodes",
+                        "  {} infeasible, {} interpenetrating, {} stability checks, {} visibility checks, {} fell ({} repaired), {} solves, {} tree nodes; polish: {} builds placed, {} steps taken",
                         s.infeasible,
                         s.penetrating,
                         s.stability_checks,
@@ -180,7 +180,9 @@ fn main() -> ExitCode {
                         s.fell,
                         s.repaired,
                         s.solves,
-                        s.tree_nodes
+                        s.tree_nodes,
+                        s.polish_moves,
+                        s.polished
                     );
                     write_text(&(plan.to_json_string() + "\n"), out.as_deref())
                 }

@@ -169,9 +169,10 @@ pub fn search(problem: &Problem, settings: &Settings, cancel: &mut dyn FnMut() -
         Search::Mcts => run.mcts(started, cancel),
         Search::Random => run.random(started, cancel),
     };
-    if !matches!(stop, StopReason::Cancelled | StopReason::TimeLimit) {
-        run.polish();
-    }
+    let stop = match stop {
+        StopReason::Cancelled | StopReason::TimeLimit => stop,
+        _ => run.polish(started, cancel).unwrap_or(stop),
+    };
     Outcome { best: run.best, stats: run.stats, stop, elapsed_ms: started.elapsed().as_secs_f64() * 1e3 }
 }
 
@@ -594,16 +595,23 @@ impl Run<'_> {
 
     /// Climbs from the best build by local moves ([`crate::polish`]): places every neighbour
     /// of it, keeps the best of those that beat it (and stand), and goes on from there, until
-    /// none does or `polish_moves` builds were placed.
-    fn polish(&mut self) {
+    /// none does or `polish_moves` builds were placed. Like the search, it stops when the
+    /// caller cancels or the time limit passes (and says so), keeping the best so far.
+    fn polish(&mut self, started: Instant, cancel: &mut dyn FnMut() -> bool) -> Option<StopReason> {
         let budget = self.settings.planner.polish_moves;
-        'climb: while let Some(best) = &self.best {
+        while let Some(best) = &self.best {
             let state = best.state.clone();
             let moves = polish::moves(self.problem, &state, &best.placement);
             let kept = self.kept;
             for mv in moves {
                 if self.stats.polish_moves >= budget {
-                    break 'climb;
+                    return None;
+                }
+                if cancel() {
+                    return Some(StopReason::Cancelled);
+                }
+                if self.settings.time_limit.is_some_and(|limit| started.elapsed() >= limit) {
+                    return Some(StopReason::TimeLimit);
                 }
                 let Some(next) = polish::apply(self.problem, &self.rules, &state, mv) else { continue };
                 self.stats.polish_moves += 1;
@@ -614,6 +622,7 @@ impl Run<'_> {
             }
             self.stats.polished += 1;
         }
+        None
     }
 }
 

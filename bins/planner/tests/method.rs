@@ -565,3 +565,30 @@ fn the_polish_turns_and_swaps_hidden_primitives_into_a_tidier_copy_that_explains
     }
     assert!(kept > 0 && refused > 0, "{kept} kept, {refused} refused");
 }
+
+#[test]
+fn a_cancel_during_the_polish_stops_it_and_keeps_the_best_so_far() {
+    use copycell_planner::search::StopReason;
+    // gen-4's polish places over a hundred builds, polling the caller before each, as the
+    // search does before each rollout. Cancelled half-way through them, it stops there.
+    let g = suite::generated(4);
+    let settings = Settings::default();
+    let mut polls = 0u64;
+    let (_, whole) = solve(&g.synth.scene, &settings, &mut || {
+        polls += 1;
+        false
+    })
+    .unwrap();
+    assert!(whole.stats.polish_moves > 50, "{:?}", whole.stats);
+    let at = polls - whole.stats.polish_moves / 2;
+    let mut polled = 0u64;
+    let (plan, cut) = solve(&g.synth.scene, &settings, &mut || {
+        polled += 1;
+        polled >= at
+    })
+    .unwrap();
+    assert_eq!(cut.stop, StopReason::Cancelled);
+    assert_eq!(cut.stats.rollouts, whole.stats.rollouts, "the search itself ran whole");
+    assert!(cut.stats.polish_moves > 0 && cut.stats.polish_moves < whole.stats.polish_moves, "{:?}", cut.stats);
+    assert!(!plan.steps.is_empty(), "the best so far is kept");
+}
