@@ -98,8 +98,10 @@ fn augment(t: usize, candidates: &[Vec<usize>], owner: &mut [Option<usize>], vis
 
 /// The plan this planner would make had its search found the true build: the synthesiser's
 /// own operators, placed by the planner's QP (inferred primitives pulled towards its
-/// estimates, as in any candidate). No ranking of builds recovers more than this, so its
-/// fidelity is the ceiling of the planner's on the scene. `None` if the QP cannot place it.
+/// estimates, as in any candidate), neither filtered nor checked for stability. Its fidelity
+/// is the reference ceiling for the planner's on the scene: what a perfect search would copy.
+/// Another build may now and then recover a little more, where the QP's pull on a hidden
+/// primitive happens to land it nearer the truth. `None` if the QP cannot place it.
 pub fn true_build_plan(synth: &Synthesized, settings: &Settings) -> Option<Plan> {
     let problem = Problem::new(&synth.scene, settings).ok()?;
     let state = truth_build(synth, &problem);

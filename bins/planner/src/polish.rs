@@ -8,8 +8,8 @@
 //! swapped give a detection the height it was seen at; a detected plate resting off the end
 //! of one detected plate bridges two of them; a cube matched to a false positive, swapped
 //! with the hidden brick under a column, gives the column the height at which a detection
-//! left out takes the brick above. These moves list such neighbours; the search places and
-//! scores them as it does its rollouts, and keeps one only if it beats the best.
+//! left out takes the brick above ([`claim`]). These moves list such neighbours; the search
+//! places and scores them as it does its rollouts, and keeps one only if it beats the best.
 
 use copycell_geometry::Axis;
 
@@ -17,8 +17,9 @@ use crate::positions::Placement;
 use crate::problem::Problem;
 use crate::strips::{Action, Rules, State, Support};
 
-/// Supports whose tops differ by less than this give the same height (m).
-const SAME_HEIGHT_M: f64 = 1e-6;
+/// Supports whose tops differ by less than this give the same height (m): the operator
+/// filter's own tolerance for a bridge's two legs.
+const SAME_HEIGHT_M: f64 = 1e-9;
 
 /// One local change to a complete build.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -78,9 +79,6 @@ pub fn moves(problem: &Problem, state: &State, placement: &Placement) -> Vec<Mov
                 out.push(Move::Rest { prim: a.prim, support });
             }
         };
-        if (bottom - problem.table_z).abs() <= SAME_HEIGHT_M {
-            rest(Support::Table);
-        }
         for &b in &legs {
             rest(Support::On(b));
         }
@@ -123,48 +121,56 @@ pub fn apply(problem: &Problem, rules: &Rules, state: &State, mv: Move) -> Optio
         Move::Exchange { a, b } if p == b => a,
         _ => p,
     };
-    let mut changed: Vec<Action> = state
-        .steps
-        .iter()
-        .map(|step| {
-            let support = match (mv, step.support) {
-                (Move::Rest { prim, support }, _) if prim == step.prim => support,
-                (_, Support::Table) => Support::Table,
-                (_, Support::On(b)) => Support::On(swap(b)),
-                (_, Support::Along { axis, low, high }) => Support::Along { axis, low: swap(low), high: swap(high) },
-            };
-            let rotated = step.rotated != matches!(mv, Move::Turn { prim } if prim == step.prim);
-            // A primitive of another type in a detection's place no longer matches it.
-            let target = step.target.filter(|_| swap(step.prim) == step.prim);
-            Action { prim: swap(step.prim), target, rotated, support }
-        })
-        .collect();
-    let mut open: Vec<bool> =
-        (0..problem.targets.len()).map(|t| changed.iter().all(|a| a.target != Some(t as u8))).collect();
-    // Build in the old order, each step as soon as what it rests on stands. An inferred
-    // primitive that can match a detection nothing matches takes it (the first, turned as
-    // it was seen): a swap that frees a detection's height gives it its primitive.
-    let mut next = State::new();
-    while !changed.is_empty() {
-        let ready = changed.iter().position(|a| a.support.supports().all(|b| next.is_placed(b)))?;
-        let mut action = changed.remove(ready);
-        if !action.support.supports().all(|b| next.is_clear(b)) {
-            return None;
-        }
-        if action.target.is_none() {
-            let ty = problem.prims[action.prim as usize].ty;
-            let claim = (0..problem.targets.len()).find_map(|t| {
-                let target = &problem.targets[t];
-                let rotated = target.rotated && !problem.types[ty].square;
-                let claimed = Action { target: Some(t as u8), rotated, ..action };
-                (open[t] && target.ty == ty && next.admissible(problem, rules, &claimed)).then_some((t, claimed))
-            });
-            if let Some((t, claimed)) = claim {
-                open[t] = false;
-                action = claimed;
+    let changed = state.steps.iter().map(|step| {
+        let support = match (mv, step.support) {
+            (Move::Rest { prim, support }, _) if prim == step.prim => support,
+            (_, Support::Table) => Support::Table,
+            (_, Support::On(b)) => Support::On(swap(b)),
+            (_, Support::Along { axis, low, high }) => Support::Along { axis, low: swap(low), high: swap(high) },
+        };
+        let prim = swap(step.prim);
+        // A square primitive in a turned one's place is not turned; one of another type in a
+        // detection's place no longer matches it.
+        let turned = step.rotated != matches!(mv, Move::Turn { prim } if prim == step.prim);
+        let rotated = turned && !problem.types[problem.prims[prim as usize].ty].square;
+        let target = step.target.filter(|_| prim == step.prim);
+        Action { prim, target, rotated, support }
+    });
+    rebuild(problem, rules, changed.collect())
+}
+
+/// `state` with one of its inferred primitives matching a detection nothing matches, turned
+/// as the detection was seen: the first such pair, in step and detection order, that keeps
+/// every step admissible. A move that frees a detection's height (a swap in the column under
+/// it) leaves the detection to a primitive this gives it to.
+pub fn claim(problem: &Problem, rules: &Rules, state: &State) -> Option<State> {
+    let open = |t: u8| state.steps.iter().all(|a| a.target != Some(t));
+    for (i, step) in state.steps.iter().enumerate().filter(|(_, a)| a.target.is_none()) {
+        let ty = problem.prims[step.prim as usize].ty;
+        for (t, target) in problem.targets.iter().enumerate() {
+            if target.ty != ty || !open(t as u8) {
+                continue;
+            }
+            let claimed =
+                Action { target: Some(t as u8), rotated: target.rotated && !problem.types[ty].square, ..*step };
+            let mut steps = state.steps.clone();
+            steps[i] = claimed;
+            if let Some(next) = rebuild(problem, rules, steps) {
+                return Some(next);
             }
         }
-        if !next.admissible(problem, rules, &action) {
+    }
+    None
+}
+
+/// The build of `steps` in their order, each as soon as what it rests on stands, if every
+/// one rests on clear supports and passes the operator filter.
+fn rebuild(problem: &Problem, rules: &Rules, mut steps: Vec<Action>) -> Option<State> {
+    let mut next = State::new();
+    while !steps.is_empty() {
+        let ready = steps.iter().position(|a| a.support.supports().all(|b| next.is_placed(b)))?;
+        let action = steps.remove(ready);
+        if !action.support.supports().all(|b| next.is_clear(b)) || !next.admissible(problem, rules, &action) {
             return None;
         }
         next.apply(problem, action);

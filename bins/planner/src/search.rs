@@ -616,6 +616,13 @@ impl Run<'_> {
                 let Some(next) = polish::apply(self.problem, &self.rules, &state, mv) else { continue };
                 self.stats.polish_moves += 1;
                 self.judge(&next);
+                // And the same with a detection left open matched, if the move lets one be.
+                if let Some(claimed) = polish::claim(self.problem, &self.rules, &next)
+                    && self.stats.polish_moves < budget
+                {
+                    self.stats.polish_moves += 1;
+                    self.judge(&claimed);
+                }
             }
             if self.kept == kept {
                 break;

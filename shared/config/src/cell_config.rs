@@ -526,8 +526,8 @@ pub struct PlannerSection {
     /// Of plans that match as many detections with as few contradictions, the tidier wins:
     /// its stacked primitives nearer the middle of their supports and its matched ones
     /// nearer their detections (summed squares, m²), plus this much for each whole inferred
-    /// primitive the camera would see (m² per unit of visible fraction; 0: visibility does
-    /// not rank them).
+    /// primitive the camera would see (m² per unit of visible fraction; 0, or
+    /// `inferred_visible_max` 1, leaves visibility out of the ranking).
     pub inferred_seen_cost_m2: f64,
 }
 
@@ -743,6 +743,7 @@ impl CellConfig {
         non_negative("planner.stability_margin_m", pl.stability_margin_m)?;
         positive("planner.min_contact_m", pl.min_contact_m)?;
         non_negative("planner.friction", pl.friction)?;
+        non_negative("planner.inferred_seen_cost_m2", pl.inferred_seen_cost_m2)?;
         non_negative("planner.descent_clearance_m", pl.descent_clearance_m)?;
         if pl.gripper_clearance && self.motion.approach_height_m > pl.descent_clearance_m + 1e-9 {
             return Err(InputError::field(
@@ -991,6 +992,11 @@ layout_camera = "demo/layout-camera.json"
             ),
             (MINIMAL.replace("objects.toml", "missing.toml"), "perception.library", "does not exist"),
             (format!("{MINIMAL}[table]\nz = 0.0\nheight = 1\n"), "table.height", "unknown field `height`"),
+            (
+                format!("{MINIMAL}[planner]\ninferred_seen_cost_m2 = -0.001\n"),
+                "planner.inferred_seen_cost_m2",
+                "zero or more",
+            ),
         ];
         for (text, key, reason) in cases {
             let e = load(&text).unwrap_err();
