@@ -262,7 +262,7 @@ fn bad_files_dropped_during_a_build_are_rejected_and_the_build_goes_on() {
     cell.drop_into_inbox("huge.json", &vec![b' '; 100 << 20]);
     let rejected = cell.config.rejected_dir();
     for name in ["bad-csv", "truncated.json", "unknown.json", "huge.json"] {
-        let error = wait_for(Duration::from_secs(20), "the rejection", || {
+        let error = wait_for(Duration::from_secs(20), &format!("the rejection of {name}"), || {
             std::fs::read_to_string(rejected.join(format!("{name}.error"))).ok()
         });
         assert!(!error.trim().is_empty(), "{name}: the .error file says why");

@@ -165,17 +165,6 @@ pub fn judge(
     evidence
 }
 
-/// [`judge`]'s count of contradictions alone.
-pub fn contradictions(
-    problem: &Problem,
-    state: &State,
-    placement: &Placement,
-    inferred_max: f64,
-    detected_min: f64,
-) -> usize {
-    judge(problem, state, placement, inferred_max, detected_min).contradictions
-}
-
 /// The fraction of each primitive the scene's camera would see in the candidate, `None`
 /// for all without a camera.
 pub fn visible_fractions(problem: &Problem, state: &State, placement: &Placement) -> Vec<Option<f64>> {

@@ -10,12 +10,11 @@
 
 use copycell_model::Plan;
 
-use crate::evidence;
 use crate::plan_output::to_plan;
-use crate::positions::{Placement, Rigour, place_as};
+use crate::positions::{Rigour, place_as};
 use crate::problem::Problem;
 use crate::reward::Matches;
-use crate::search::{Candidate, OffCentre, Outcome, Stats, StopReason, untidiness};
+use crate::search::{Candidate, OffCentre, Outcome, Stats, StopReason, in_build_order};
 use crate::settings::Settings;
 use crate::synth::{Source, Synthesized, truth_build};
 
@@ -106,19 +105,10 @@ pub fn true_build_plan(synth: &Synthesized, settings: &Settings) -> Option<Plan>
     let problem = Problem::new(&synth.scene, settings).ok()?;
     let state = truth_build(synth, &problem);
     let placement = place_as(&problem, settings, &state, Rigour::Paper).ok()?;
-    let (state, placement) = if placement.in_operator_order() {
-        (state, placement)
-    } else {
-        let reordered = state.reordered(&problem, &placement.order);
-        let order = (0..reordered.steps.len()).collect();
-        (reordered, Placement { order, ..placement })
-    };
+    let (state, placement) = in_build_order(&problem, &state, placement);
     let matches = Matches::of(&problem, &state, &placement);
-    let p = &settings.planner;
-    let seen = evidence::judge(&problem, &state, &placement, p.inferred_visible_max, p.detected_visible_min);
     let off_centre = OffCentre::of(&state, &placement);
-    let untidiness = untidiness(&off_centre, &matches) + p.inferred_seen_cost_m2 * seen.inferred_seen;
-    let best = Candidate { state, placement, matches, contradictions: seen.contradictions, off_centre, untidiness };
+    let best = Candidate::judged(&problem, settings, state, placement, matches, off_centre);
     let outcome = Outcome { best: Some(best), stats: Stats::default(), stop: StopReason::Matched, elapsed_ms: 0.0 };
     Some(to_plan(&problem, settings, &outcome))
 }

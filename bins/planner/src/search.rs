@@ -60,6 +60,35 @@ pub struct Candidate {
     pub untidiness: f64,
 }
 
+impl Candidate {
+    /// A placed build (its steps in the order `placement` builds them) as a candidate: what
+    /// the camera says of it ([`evidence::judge`]), and its untidiness with the inferred
+    /// primitives' visibility counted in.
+    pub fn judged(
+        problem: &Problem,
+        settings: &Settings,
+        state: State,
+        placement: Placement,
+        matches: Matches,
+        off_centre: OffCentre,
+    ) -> Candidate {
+        let p = &settings.planner;
+        let seen = evidence::judge(problem, &state, &placement, p.inferred_visible_max, p.detected_visible_min);
+        let untidiness = untidiness(&off_centre, &matches) + p.inferred_seen_cost_m2 * seen.inferred_seen;
+        Candidate { state, placement, matches, contradictions: seen.contradictions, off_centre, untidiness }
+    }
+}
+
+/// `state` with its steps in the order `placement` builds them, and `placement` saying so.
+pub fn in_build_order(problem: &Problem, state: &State, placement: Placement) -> (State, Placement) {
+    if placement.in_operator_order() {
+        return (state.clone(), placement);
+    }
+    let reordered = state.reordered(problem, &placement.order);
+    let order = (0..reordered.steps.len()).collect();
+    (reordered, Placement { order, ..placement })
+}
+
 /// How untidy a build is (m²): its stacked primitives' squared off-centre sum ([`OffCentre`])
 /// plus its matched primitives' squared distances from their detections. Of two builds that
 /// match as many detections with as few contradictions, the tidier one is the likelier copy:
@@ -148,23 +177,7 @@ pub struct Outcome {
 /// Runs the configured search on `problem`. `cancel` is polled between rollouts.
 pub fn search(problem: &Problem, settings: &Settings, cancel: &mut dyn FnMut() -> bool) -> Outcome {
     let started = Instant::now();
-    let mut run = Run {
-        problem,
-        settings,
-        rules: Rules::new(problem, settings),
-        rng: SmallRng::seed_from_u64(settings.planner.seed),
-        best: None,
-        best_at: 0,
-        success_at: None,
-        kept: 0,
-        standing: stability::Standing::new(
-            settings.planner.friction,
-            settings.planner.stability_margin_m,
-            settings.planner.check_prefixes,
-        ),
-        stats: Stats::default(),
-        scratch: Scratch::default(),
-    };
+    let mut run = Run::new(problem, settings, settings.planner.seed);
     let stop = match settings.planner.search {
         Search::Mcts => run.mcts(started, cancel),
         Search::Random => run.random(started, cancel),
@@ -218,7 +231,25 @@ struct Run<'a> {
     scratch: Scratch,
 }
 
-impl Run<'_> {
+impl<'a> Run<'a> {
+    /// A search from nothing, its generator seeded with `seed`.
+    fn new(problem: &'a Problem, settings: &'a Settings, seed: u64) -> Run<'a> {
+        let p = &settings.planner;
+        Run {
+            problem,
+            settings,
+            rules: Rules::new(problem, settings),
+            rng: SmallRng::seed_from_u64(seed),
+            best: None,
+            best_at: 0,
+            success_at: None,
+            kept: 0,
+            standing: stability::Standing::new(p.friction, p.stability_margin_m, p.check_prefixes),
+            stats: Stats::default(),
+            scratch: Scratch::default(),
+        }
+    }
+
     /// Whether the search should stop before the next rollout.
     fn should_stop(&self, started: Instant, cancel: &mut dyn FnMut() -> bool) -> Option<StopReason> {
         let s = self.settings;
@@ -536,10 +567,7 @@ impl Run<'_> {
             }
         }
         self.stats.visibility_checks += 1;
-        let p = &self.settings.planner;
-        let seen = evidence::judge(self.problem, &state, &placement, p.inferred_visible_max, p.detected_visible_min);
-        let untidiness = untidiness + p.inferred_seen_cost_m2 * seen.inferred_seen;
-        Some(Candidate { state, placement, matches, contradictions: seen.contradictions, off_centre, untidiness })
+        Some(Candidate::judged(self.problem, self.settings, state, placement, matches, off_centre))
     }
 
     /// Whether a candidate beats the best so far: it matches more detections, or as many with
@@ -558,13 +586,7 @@ impl Run<'_> {
     fn positioned(&mut self, state: &State, rigour: Rigour) -> Result<(State, Placement, Matches), PlacementError> {
         let placement = place_as(self.problem, self.settings, state, rigour)?;
         self.stats.solves += placement.solves as u64;
-        let (state, placement) = if placement.in_operator_order() {
-            (state.clone(), placement)
-        } else {
-            let reordered = state.reordered(self.problem, &placement.order);
-            let order = (0..reordered.steps.len()).collect();
-            (reordered, Placement { order, ..placement })
-        };
+        let (state, placement) = in_build_order(self.problem, state, placement);
         let matches = Matches::of(self.problem, &state, &placement);
         Ok((state, placement, matches))
     }
@@ -635,23 +657,7 @@ impl Run<'_> {
 
 /// One random rollout from the empty build, as the search's rollouts make them.
 pub fn random_build(problem: &Problem, settings: &Settings, seed: u64) -> State {
-    let mut run = Run {
-        problem,
-        settings,
-        rules: Rules::new(problem, settings),
-        rng: SmallRng::seed_from_u64(seed),
-        best: None,
-        best_at: 0,
-        success_at: None,
-        kept: 0,
-        standing: stability::Standing::new(
-            settings.planner.friction,
-            settings.planner.stability_margin_m,
-            settings.planner.check_prefixes,
-        ),
-        stats: Stats::default(),
-        scratch: Scratch::default(),
-    };
+    let mut run = Run::new(problem, settings, seed);
     let mut state = State::new();
     run.complete_randomly(&mut state);
     state

@@ -71,6 +71,13 @@ impl Standing {
     pub fn check(&mut self, problem: &Problem, state: &State, placement: &Placement) -> Stability {
         let (friction, margin) = (self.friction, self.margin);
         let n = state.steps.len();
+        if !self.prefixes {
+            return if stands(problem, state, placement, n, friction, margin) {
+                Stability::Stands
+            } else {
+                Stability::Falls { steps: n }
+            };
+        }
         let mut key = Vec::with_capacity(WORDS_PER_STEP * n);
         for step in &state.steps {
             let (kind, a, b) = match step.support {
@@ -87,26 +94,19 @@ impl Standing {
                 c.z.to_bits(),
             ]);
         }
-        if !self.prefixes {
-            return if stands(problem, state, placement, n, friction, margin) {
-                Stability::Stands
-            } else {
-                Stability::Falls { steps: n }
-            };
-        }
+        // A prefix of k steps is known by its first k steps' words.
         // Bodies in different groups of touching primitives share no force: a structure stands
         // if each group does. So once the first k − 1 steps stand, the first k do if the group
-        // the k-th step joins does; the others are as they were. A lone primitive on the table
-        // stands (its centre of mass is the middle of its contact).
+        // the k-th step joins does; the others are as they were. One on the table is alone in
+        // its group (nothing rests on the newest step yet), and stands: its centre of mass is
+        // the middle of its contact.
         for k in 1..=n {
             let prefix = &key[..WORDS_PER_STEP * k];
             if self.standing.contains(prefix) {
                 continue;
             }
-            let group = group_of(state, k);
-            let alone_on_table =
-                group.iter().filter(|&&g| g).count() == 1 && state.steps[k - 1].support == Support::Table;
-            if !alone_on_table && !stands_in(problem, state, placement, k, Some(&group), friction, margin) {
+            let on_table = state.steps[k - 1].support == Support::Table;
+            if !on_table && !stands_in(problem, state, placement, k, Some(&group_of(state, k)), friction, margin) {
                 return Stability::Falls { steps: k };
             }
             self.standing.insert(prefix.to_vec());

@@ -459,7 +459,7 @@ fn a_plan_that_matches_every_detection_but_contradicts_the_image_does_not_stop_t
     // gen-00: a plate and a pillar, hidden, stacked between a seen cube and a seen plate. Put
     // the wide plate low, on the cube, and it sticks out in plain view; under the top plate it
     // is hidden. Both orders match every detection.
-    use copycell_planner::evidence::contradictions;
+    use copycell_planner::evidence::judge;
     use copycell_planner::fidelity::{TOLERANCE_M, fidelity};
     let g = suite::generated(0);
     let settings = Settings::default();
@@ -481,7 +481,7 @@ fn a_plan_that_matches_every_detection_but_contradicts_the_image_does_not_stop_t
     let problem = copycell_planner::Problem::new(&g.synth.scene, &settings).unwrap();
     let (_, outcome) = solve(&g.synth.scene, &blind, &mut || false).unwrap();
     let b = outcome.best.unwrap();
-    assert!(contradictions(&problem, &b.state, &b.placement, 0.5, 0.2) > 0);
+    assert!(judge(&problem, &b.state, &b.placement, 0.5, 0.2).contradictions > 0);
 }
 
 #[test]
