@@ -7,12 +7,15 @@ use copycell_model::{Camera, FileError, InputError, Library, Scene};
 
 use crate::ingest::{self, IngestSettings, Role};
 use crate::input_file::{EstimateFile, read_estimates, read_text};
+use crate::mask_image;
 
 /// The files of one scene.
 #[derive(Clone, Debug)]
 pub struct SceneFiles {
     pub target: PathBuf,
     pub target_camera: Option<PathBuf>,
+    /// The target image's foreground mask (a PGM, see [`crate::mask_image`]), if there is one.
+    pub target_mask: Option<PathBuf>,
     pub layout: PathBuf,
     pub layout_camera: Option<PathBuf>,
 }
@@ -42,12 +45,23 @@ pub fn convert(
         ingest::world_estimates(&layout_file, layout_camera.as_ref(), library, settings.threshold, Role::Layout)
             .map_err(|e| e.in_file(&files.layout))?;
     let layout = ingest::layout(&layout).map_err(|e| e.in_file(&files.layout))?;
-    // A target given as a scene keeps that scene's camera unless one is given.
-    let camera = target_camera.or_else(|| match &target_file {
-        EstimateFile::Scene(s) => s.camera.clone(),
-        _ => None,
-    });
-    ingest::scene(library.clone(), layout, ingest::detections(&target), camera, settings)
+    // A target given as a scene keeps that scene's camera and mask unless one is given.
+    let (camera, scene_mask) = match (target_camera, &target_file) {
+        (Some(c), _) => (Some(c), None),
+        (None, EstimateFile::Scene(s)) => (s.camera.clone(), s.foreground.clone()),
+        (None, _) => (None, None),
+    };
+    let foreground = match (&files.target_mask, &camera) {
+        (None, _) => scene_mask,
+        (Some(path), None) => {
+            return Err(InputError::whole(
+                "a foreground mask needs the target camera whose image it covers (--target-camera)",
+            )
+            .in_file(path));
+        }
+        (Some(path), Some(camera)) => Some(mask_image::read_mask(path, camera, max_bytes)?),
+    };
+    ingest::scene(library.clone(), layout, ingest::detections(&target), camera, foreground, settings)
         .map_err(|e| scene_error(e, files))
 }
 
@@ -59,7 +73,7 @@ fn scene_error(e: InputError, files: &SceneFiles) -> FileError {
 
 /// The files of a scene folder: `target.csv` (or `target.json`), `layout.csv` (or
 /// `layout.json`), and optionally `target-camera.json` and `layout-camera.json`, else the
-/// configured cameras. Returns `None` when the folder holds a `scene.json` instead.
+/// configured cameras, and `target-mask.pgm`, the target image's foreground mask. Returns `None` when the folder holds a `scene.json` instead.
 pub fn scene_folder_files(
     dir: &Path,
     default_target_camera: &Path,
@@ -83,6 +97,7 @@ pub fn scene_folder_files(
     Ok(Some(SceneFiles {
         target: pick("target")?,
         target_camera: camera("target-camera.json", default_target_camera),
+        target_mask: Some(dir.join("target-mask.pgm")).filter(|p| p.is_file()),
         layout: pick("layout")?,
         layout_camera: camera("layout-camera.json", default_layout_camera),
     }))

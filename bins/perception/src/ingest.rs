@@ -6,7 +6,7 @@
 //! `obj_id` is only an error on an estimate that would have been used.
 
 use copycell_model::pose::rotation_from_matrix;
-use copycell_model::{Camera, Detection, InputError, LayoutPrimitive, Library, Name, Pose, Scene};
+use copycell_model::{Camera, Detection, Foreground, InputError, LayoutPrimitive, Library, Name, Pose, Scene};
 use nalgebra::{Isometry3, Translation3};
 
 use crate::input_file::EstimateFile;
@@ -282,6 +282,7 @@ pub fn scene(
     layout: Vec<LayoutPrimitive>,
     target: Vec<Detection>,
     camera: Option<Camera>,
+    foreground: Option<Foreground>,
     settings: &IngestSettings,
 ) -> Result<Scene, InputError> {
     Scene {
@@ -292,6 +293,7 @@ pub fn scene(
         layout,
         target,
         camera,
+        foreground,
     }
     .validated()
 }

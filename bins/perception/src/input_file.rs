@@ -60,6 +60,13 @@ struct LayoutEntryJson {
 
 /// Reads a whole text file (or standard input for `-`), refusing files over `max_bytes`.
 pub fn read_text(path: &Path, max_bytes: u64) -> Result<String, FileError> {
+    let bytes = read_bytes(path, max_bytes)?;
+    String::from_utf8(bytes)
+        .map_err(|e| InputError::whole(format!("not UTF-8 text (byte {})", e.utf8_error().valid_up_to())).in_file(path))
+}
+
+/// Reads a whole file (`-`: standard input), refusing one larger than `max_bytes`.
+pub fn read_bytes(path: &Path, max_bytes: u64) -> Result<Vec<u8>, FileError> {
     let mut bytes = Vec::new();
     let limit = max_bytes.saturating_add(1);
     let read = if path == Path::new("-") {
@@ -77,8 +84,7 @@ pub fn read_text(path: &Path, max_bytes: u64) -> Result<String, FileError> {
     if bytes.len() as u64 > max_bytes {
         return Err(too_big(bytes.len() as u64, max_bytes).in_file(path));
     }
-    String::from_utf8(bytes)
-        .map_err(|e| InputError::whole(format!("not UTF-8 text (byte {})", e.utf8_error().valid_up_to())).in_file(path))
+    Ok(bytes)
 }
 
 fn too_big(len: u64, max: u64) -> InputError {

@@ -42,7 +42,7 @@ struct ConvertArgs {
     library: PathBuf,
     /// A scene folder instead of the four files: target.csv (or .json), layout.csv (or
     /// .json) and their cameras (default: cell.toml's), or a scene.json.
-    #[arg(long, conflicts_with_all = ["target", "target_camera", "layout", "layout_camera"])]
+    #[arg(long, conflicts_with_all = ["target", "target_camera", "target_mask", "layout", "layout_camera"])]
     scene: Option<PathBuf>,
     /// Target detections: BOP CSV, CosyPose predicted_scene.json or assembly-scene/1 (`-`: stdin).
     #[arg(long, required_unless_present = "scene")]
@@ -50,6 +50,10 @@ struct ConvertArgs {
     /// camera/1 calibration of the target image.
     #[arg(long)]
     target_camera: Option<PathBuf>,
+    /// The target image's foreground mask: a greyscale PGM of its size, above half grey
+    /// where the structure shows (needs --target-camera).
+    #[arg(long)]
+    target_mask: Option<PathBuf>,
     /// Layout detections: BOP CSV, CosyPose JSON, assembly-scene/1, or a JSON array of layout entries.
     #[arg(long, required_unless_present = "scene")]
     layout: Option<PathBuf>,
@@ -84,6 +88,7 @@ fn main() -> ExitCode {
                 scene,
                 target,
                 target_camera,
+                target_mask,
                 layout,
                 layout_camera,
                 out,
@@ -118,7 +123,7 @@ fn main() -> ExitCode {
                         convert_folder(&dir, &lib, &settings, &t, &l, defaults.max_bytes)
                     }
                     (None, Some(target), Some(layout)) => {
-                        let files = SceneFiles { target, target_camera, layout, layout_camera };
+                        let files = SceneFiles { target, target_camera, target_mask, layout, layout_camera };
                         convert(&files, &lib, &settings, defaults.max_bytes)
                     }
                     _ => Err(copycell_model::InputError::whole("give --scene DIR, or --target and --layout")

@@ -2,7 +2,7 @@
 //!
 //! Random bytes, and valid documents cut short, with bytes replaced or inserted, go into
 //! each reader (BOP CSV, CosyPose, scene, plan, camera, library, cell.toml, estimate
-//! recognition), and random bytes into every message decoder (a corrupt shared-memory
+//! recognition, foreground mask PGM), and random bytes into every message decoder (a corrupt shared-memory
 //! sample must be refused, not crash the reader). The cargo-fuzz targets in `fuzz/` run
 //! the same readers for longer.
 #![allow(clippy::unwrap_used)] // a test that cannot unwrap has failed
@@ -11,7 +11,7 @@ use std::path::Path;
 
 use copycell_config::{CellConfig, Overrides};
 use copycell_model::{Camera, Plan, Scene};
-use copycell_perception::{bop_csv, cosypose, input_file, library_file};
+use copycell_perception::{bop_csv, cosypose, input_file, library_file, mask_image};
 use proptest::prelude::*;
 
 fn repo_file(rel: &str) -> String {
@@ -38,6 +38,30 @@ fn parse_everything(text: &str) {
         let _ = library_file::parse_library(text, Path::new(name), 700.0);
     }
     let _ = CellConfig::from_str(text, Path::new("/nonexistent/cell.toml"), &Overrides::default());
+}
+
+/// Reads `bytes` as a foreground mask for a 16×12 camera image; only a panic fails.
+fn parse_mask(bytes: &[u8]) {
+    let camera = Camera {
+        t_world_camera: nalgebra::IsometryMatrix3::identity(),
+        k: nalgebra::Matrix3::new(20.0, 0.0, 8.0, 0.0, 20.0, 6.0, 0.0, 0.0, 1.0),
+        width: 16,
+        height: 12,
+    };
+    if let Ok(image) = mask_image::parse_pgm(bytes) {
+        let _ = mask_image::foreground(&image, &camera);
+    }
+}
+
+/// Valid masks: binary at 8 and 16 bits, and text with a comment.
+fn masks() -> Vec<Vec<u8>> {
+    let mut p5 = b"P5\n16 12\n255\n".to_vec();
+    p5.extend((0..192).map(|i| if i % 5 == 0 { 255u8 } else { 0 }));
+    let mut wide = b"P5 16 12 65535\n".to_vec();
+    wide.extend((0..192u16).flat_map(|i| (i * 300).to_be_bytes()));
+    let mut p2 = b"P2\n# mask\n16 12\n1\n".to_vec();
+    p2.extend((0..192).flat_map(|i| if i % 3 == 0 { *b"1 " } else { *b"0 " }));
+    vec![p5, wide, p2]
 }
 
 /// A valid document with one of: cut at `at`, byte at `at` replaced, `insert` put at `at`.
@@ -96,6 +120,23 @@ proptest! {
     fn mutated_documents_never_panic(doc in 0usize..7, kind in any::<u8>(), at in any::<usize>(), insert in "[\\[\\]{},:\"0-9.eE+\\-a-z \\n]{0,8}") {
         let docs = documents();
         parse_everything(&mutate(&docs[doc], kind, at, &insert));
+    }
+
+    #[test]
+    fn random_and_mutated_masks_never_panic(
+        bytes in proptest::collection::vec(any::<u8>(), 0..400),
+        doc in 0usize..3, kind in any::<u8>(), at in any::<usize>(), insert in "[P0-9# \n]{0,6}",
+    ) {
+        parse_mask(&bytes);
+        let text = masks()[doc].clone();
+        let mut mutated = text.clone();
+        let at = at % (mutated.len() + 1);
+        match kind % 3 {
+            0 => mutated.truncate(at),
+            1 if at < mutated.len() => mutated[at] = insert.bytes().next().unwrap_or(b'#'),
+            _ => mutated.splice(at..at, insert.bytes()).for_each(drop),
+        }
+        parse_mask(&mutated);
     }
 
     #[test]

@@ -161,3 +161,53 @@ fn convert_exits_2_on_bad_input_and_names_the_file() {
     assert!(err.contains("layout.json") && err.contains("`a` is used twice"), "{err}");
     std::fs::remove_dir_all(dir).unwrap();
 }
+
+#[test]
+fn a_scene_folder_with_a_foreground_mask_carries_it_and_a_bad_mask_exits_2() {
+    let repo = cell_harness::repo();
+    let dir = std::env::temp_dir().join(format!("copycell-mask-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    for f in ["target.csv", "layout.csv", "target-camera.json", "layout-camera.json"] {
+        std::fs::copy(repo.join("config/demo").join(f), dir.join(f)).unwrap();
+    }
+    let camera =
+        copycell_model::Camera::from_json_str(&std::fs::read_to_string(dir.join("target-camera.json")).unwrap())
+            .unwrap();
+    // A rectangle of structure, pixels 100..300 × 52..152 (its edges on the 4 px cells).
+    let pgm = |width: u32, height: u32| {
+        let mut bytes = format!("P5\n# the structure\n{width} {height}\n255\n").into_bytes();
+        for y in 0..height {
+            for x in 0..width {
+                bytes.push(if (100..300).contains(&x) && (52..152).contains(&y) { 200 } else { 10 });
+            }
+        }
+        bytes
+    };
+    let convert = || {
+        std::process::Command::new(cell_harness::binary("perception"))
+            .args(["convert", "--library"])
+            .arg(repo.join("config/objects.toml"))
+            .arg("--scene")
+            .arg(&dir)
+            .arg("--config")
+            .arg(repo.join("config/cell.toml"))
+            .output()
+            .unwrap()
+    };
+    std::fs::write(dir.join("target-mask.pgm"), pgm(camera.width, camera.height)).unwrap();
+    let out = convert();
+    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+    let scene = Scene::from_json_str(&String::from_utf8_lossy(&out.stdout)).unwrap();
+    let mask = scene.foreground.expect("the scene carries the mask");
+    assert_eq!((mask.cell_px, mask.cols, mask.rows), (4, camera.width.div_ceil(4), camera.height.div_ceil(4)));
+    assert_eq!(mask.count(), 50 * 25, "the rectangle's 50 × 25 cells");
+    assert!(mask.get(25, 13) && mask.get(74, 37) && !mask.get(24, 13) && !mask.get(75, 37) && !mask.get(30, 12));
+    // A mask of another size than the camera's image is refused, naming the file.
+    std::fs::write(dir.join("target-mask.pgm"), pgm(camera.width / 2, camera.height)).unwrap();
+    let out = convert();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("target-mask.pgm") && err.contains("width"), "{err}");
+    std::fs::remove_dir_all(dir).unwrap();
+}

@@ -325,6 +325,7 @@ pub fn synthesize(
         layout: layout_for(library, truth),
         target,
         camera: Some(camera.clone()),
+        foreground: None,
     };
     Synthesized { scene, truth: truth.clone(), visible, sources }
 }
@@ -353,6 +354,7 @@ pub fn random_truth(library: &Library, n: usize, rng: &mut SmallRng, settings: &
             layout,
             target: Vec::new(),
             camera: None,
+            foreground: None,
         };
         let Ok(problem) = Problem::new(&scene, settings) else { continue };
         let rules = Rules::new(&problem, settings);

@@ -104,7 +104,7 @@ pub fn visibility(camera: &Camera, boxes: &[WorldBox], target: usize, samples: u
 
 /// The pixel rectangle `(u_min, v_min, u_max, v_max)` bounding a box's projection, unclipped;
 /// `None` if a corner lies behind the camera.
-fn projected_rect(camera: &Camera, b: &WorldBox) -> Option<(f64, f64, f64, f64)> {
+pub fn projected_rect(camera: &Camera, b: &WorldBox) -> Option<(f64, f64, f64, f64)> {
     let mut r = (f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY);
     for corner in 0..8 {
         let sign = |bit: usize| if corner & bit == 0 { -1.0 } else { 1.0 };

@@ -43,7 +43,8 @@ pub use header::{Header, monotonic_ns, process_epoch_ns};
 pub use plan_msg::{MAX_STEPS, PlanMsg, StepMsg};
 pub use pose_msg::PoseMsg;
 pub use scene_msg::{
-    CameraMsg, DetectionMsg, LayoutMsg, LibraryEntryMsg, MAX_DETECTIONS, MAX_LAYOUT, MAX_LIBRARY, SceneMsg,
+    CameraMsg, DetectionMsg, ForegroundMsg, LayoutMsg, LibraryEntryMsg, MASK_WORDS, MAX_DETECTIONS, MAX_LAYOUT,
+    MAX_LIBRARY, SceneMsg,
 };
 pub use state_msg::{CommandDelivery, RobotStateMsg};
 pub use supervisor_msg::{MAX_PROCESSES, ProcessMsg, SupervisorMsg};

@@ -1,7 +1,7 @@
 //! `cell/scene`: the scene id, library, layout primitives and target detections.
 
 use bytemuck::{NoUninit, Zeroable};
-use copycell_model::{Camera, ContentId, Detection, LayoutPrimitive, Library, PrimitiveType, Scene};
+use copycell_model::{Camera, ContentId, Detection, Foreground, LayoutPrimitive, Library, PrimitiveType, Scene};
 use iceoryx2::prelude::ZeroCopySend;
 use nalgebra::{IsometryMatrix3, Matrix3, Vector3};
 use schemars::JsonSchema;
@@ -15,6 +15,8 @@ use crate::{MessageError, check_count, stored_count};
 pub const MAX_LIBRARY: usize = 64;
 pub const MAX_LAYOUT: usize = 64;
 pub const MAX_DETECTIONS: usize = 64;
+/// Words of the foreground mask: [`copycell_model::foreground::MAX_CELLS`] cells, 64 a word.
+pub const MASK_WORDS: usize = copycell_model::foreground::MAX_CELLS / 64;
 
 #[derive(Clone, Copy, Debug, ZeroCopySend, Zeroable, Serialize, Deserialize, JsonSchema, NoUninit)]
 #[repr(C)]
@@ -55,6 +57,21 @@ pub struct CameraMsg {
     pub height: u32,
 }
 
+/// The target image's foreground mask ([`Foreground`]): present when `cell_px` is not 0.
+#[derive(Clone, Copy, Debug, ZeroCopySend, Zeroable, Serialize, Deserialize, JsonSchema)]
+#[repr(C)]
+pub struct ForegroundMsg {
+    pub cell_px: u32,
+    pub cols: u32,
+    pub rows: u32,
+    pub _pad: u32,
+    /// One bit per cell, row-major from the top left; unused words (all zero) are left out
+    /// of the JSON form.
+    #[serde(with = "crate::json::trimmed")]
+    #[schemars(with = "Vec<u64>", length(max = MASK_WORDS))]
+    pub words: [u64; MASK_WORDS],
+}
+
 #[derive(Clone, Copy, Debug, ZeroCopySend, Zeroable, Serialize, Deserialize, JsonSchema)]
 #[repr(C)]
 #[type_name("copycell::SceneMsg")]
@@ -70,6 +87,7 @@ pub struct SceneMsg {
     pub target_len: u32,
     pub has_camera: u32,
     pub camera: CameraMsg,
+    pub foreground: ForegroundMsg,
     /// Unused slots (all zero) are left out of the JSON form.
     #[serde(with = "crate::json::trimmed")]
     #[schemars(with = "Vec<LibraryEntryMsg>", length(max = MAX_LIBRARY))]
@@ -84,7 +102,7 @@ pub struct SceneMsg {
     pub target: [DetectionMsg; MAX_DETECTIONS],
 }
 
-message!(SceneMsg, version 1, "scene");
+message!(SceneMsg, version 2, "scene");
 
 impl SceneMsg {
     /// Writes `scene` and its content id ([`Scene::id`], computed once by the caller:
@@ -128,6 +146,13 @@ impl SceneMsg {
                 width: c.width,
                 height: c.height,
             };
+        }
+        if let Some(mask) = &scene.foreground {
+            let words = mask.words();
+            check_count("foreground words", words.len(), MASK_WORDS)?;
+            let f = &mut self.foreground;
+            (f.cell_px, f.cols, f.rows) = (mask.cell_px, mask.cols, mask.rows);
+            f.words[..words.len()].copy_from_slice(words);
         }
         Ok(())
     }
@@ -187,6 +212,11 @@ impl SceneMsg {
         } else {
             None
         };
+        let f = &self.foreground;
+        let foreground = (f.cell_px != 0)
+            .then(|| Foreground::from_words(f.cell_px, f.cols, f.rows, &f.words))
+            .transpose()
+            .map_err(|e| MessageError::invalid("foreground", e.to_string()))?;
         let scene = Scene {
             name: self.name.to_string(|| "name".into())?,
             table_z: self.table_z,
@@ -195,6 +225,7 @@ impl SceneMsg {
             layout,
             target,
             camera,
+            foreground,
         };
         scene.validate().map_err(|e| MessageError::invalid("scene", e.to_string()))?;
         Ok(scene)
@@ -216,6 +247,27 @@ mod tests {
             assert_eq!(msg.to_domain().unwrap(), s);
             assert_eq!(msg.scene_id(), s.id());
         }
+    }
+
+    #[test]
+    fn a_foreground_mask_travels_exactly_and_a_corrupt_one_is_refused() {
+        let mut s = scene(4, true);
+        let camera = s.camera.clone().unwrap();
+        let mut mask = Foreground::for_camera(&camera, 4).unwrap();
+        for (c, r) in [(0, 0), (17, 3), (179, 134), (90, 70)] {
+            mask.set(c, r, true);
+        }
+        s.foreground = Some(mask);
+        let mut msg = zeroed::<SceneMsg>();
+        msg.fill(&s, s.id()).unwrap();
+        assert_eq!(msg.to_domain().unwrap(), s);
+        // A bit past the grid's last cell, or a grid that does not cover the image.
+        let mut bad = msg.clone();
+        bad.foreground.words[MASK_WORDS - 1] = 1;
+        assert!(bad.to_domain().is_err());
+        let mut bad = msg.clone();
+        bad.foreground.cols = 10;
+        assert!(bad.to_domain().is_err());
     }
 
     #[test]

@@ -62,6 +62,7 @@ pub fn scene(n: usize, with_camera: bool) -> Scene {
             width: 720,
             height: 540,
         }),
+        foreground: None,
     }
 }
 

@@ -5,6 +5,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::camera::{Camera, CameraJson};
 use crate::content_id::ContentId;
+use crate::foreground::{Foreground, ForegroundJson};
 use crate::input_error::{InputError, finite, positive};
 use crate::library::{Library, LibraryEntryJson, check_name};
 use crate::name::Name;
@@ -38,6 +39,9 @@ pub struct Scene {
     pub layout: Vec<LayoutPrimitive>,
     pub target: Vec<Detection>,
     pub camera: Option<Camera>,
+    /// Which parts of the target image show the structure ([`Foreground`]); only with a
+    /// camera, whose image it covers.
+    pub foreground: Option<Foreground>,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -51,6 +55,8 @@ pub struct SceneJson {
     pub target: Vec<DetectionJson>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub camera: Option<CameraJson>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub foreground: Option<ForegroundJson>,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -98,6 +104,12 @@ impl Scene {
             if !d.score.is_finite() || d.score < 0.0 {
                 return Err(InputError::field(format!("{at}.score"), format!("{} must be a number ≥ 0", d.score)));
             }
+        }
+        if let Some(mask) = &self.foreground {
+            let Some(camera) = &self.camera else {
+                return Err(InputError::field("foreground", "needs the scene's camera, whose image it covers"));
+            };
+            mask.check_against(camera).map_err(|e| e.within("foreground"))?;
         }
         Ok(())
     }
@@ -150,6 +162,11 @@ impl Scene {
             })
             .collect::<Result<Vec<_>, InputError>>()?;
         let camera = json.camera.as_ref().map(|c| Camera::from_json(c).map_err(|e| e.within("camera"))).transpose()?;
+        let foreground = json
+            .foreground
+            .as_ref()
+            .map(|m| Foreground::from_json(m).map_err(|e| e.within("foreground")))
+            .transpose()?;
         Scene {
             name: json.name.clone(),
             table_z: json.table_z,
@@ -158,6 +175,7 @@ impl Scene {
             layout,
             target,
             camera,
+            foreground,
         }
         .validated()
     }
@@ -184,6 +202,7 @@ impl Scene {
                 .map(|d| DetectionJson { type_name: d.type_name.to_string(), score: d.score, pose: d.pose.to_json() })
                 .collect(),
             camera: self.camera.as_ref().map(Camera::to_json),
+            foreground: self.foreground.as_ref().map(Foreground::to_json),
         }
     }
 

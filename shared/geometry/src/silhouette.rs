@@ -1,0 +1,170 @@
+//! Which cells of the target image's foreground mask a set of boxes covers: the silhouette
+//! a candidate structure would cast, to compare with the mask the camera gave.
+//!
+//! One ray per cell, through its centre pixel, from the camera's centre. A planner compares
+//! thousands of candidates, so the rays are made once per camera and each is tested against
+//! the boxes by the slab method (the boxes are axis-aligned), only against the boxes whose
+//! projection covers its cell. `tests` checks it against parry3d's ray cast.
+
+use copycell_model::{Camera, Foreground};
+use nalgebra::{Point3, Vector3};
+
+use crate::visibility::{pixel_ray, projected_rect};
+use crate::world_box::WorldBox;
+
+/// The rays of one camera's mask grid.
+#[derive(Clone, Debug)]
+pub struct Silhouette {
+    origin: Point3<f64>,
+    /// An all-background mask of the grid.
+    blank: Foreground,
+    /// Per cell, row-major: the inverse of the ray's direction, per axis.
+    inverse: Vec<Vector3<f64>>,
+    cell_px: u32,
+    cols: u32,
+    rows: u32,
+}
+
+/// A range of cells `cols.0..cols.1 × rows.0..rows.1`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct CellRect {
+    pub cols: (u32, u32),
+    pub rows: (u32, u32),
+}
+
+impl CellRect {
+    pub fn is_empty(&self) -> bool {
+        self.cols.0 >= self.cols.1 || self.rows.0 >= self.rows.1
+    }
+
+    /// The smallest range holding both.
+    pub fn union(&self, other: &CellRect) -> CellRect {
+        if self.is_empty() {
+            return *other;
+        }
+        if other.is_empty() {
+            return *self;
+        }
+        CellRect {
+            cols: (self.cols.0.min(other.cols.0), self.cols.1.max(other.cols.1)),
+            rows: (self.rows.0.min(other.rows.0), self.rows.1.max(other.rows.1)),
+        }
+    }
+
+    pub fn contains(&self, col: u32, row: u32) -> bool {
+        (self.cols.0..self.cols.1).contains(&col) && (self.rows.0..self.rows.1).contains(&row)
+    }
+
+    /// Every cell of the range, row by row.
+    pub fn cells(&self) -> impl Iterator<Item = (u32, u32)> + '_ {
+        (self.rows.0..self.rows.1).flat_map(move |r| (self.cols.0..self.cols.1).map(move |c| (c, r)))
+    }
+}
+
+impl Silhouette {
+    /// The rays of `mask`'s grid (cells of `mask.cell_px`) for `camera`.
+    pub fn new(camera: &Camera, mask: &Foreground) -> Silhouette {
+        let mut inverse = Vec::with_capacity(mask.len());
+        let mut origin = Point3::origin();
+        for row in 0..mask.rows {
+            for col in 0..mask.cols {
+                let (u, v) = mask.cell_center(col, row);
+                let (o, dir) = pixel_ray(camera, u, v);
+                origin = o;
+                inverse.push(dir.map(|d| 1.0 / d));
+            }
+        }
+        let mut blank = mask.clone();
+        blank.clear();
+        Silhouette { origin, blank, inverse, cell_px: mask.cell_px, cols: mask.cols, rows: mask.rows }
+    }
+
+    /// The cells whose centre may fall in `b`'s projection (a cell's worth wider each way);
+    /// the whole grid when a corner lies behind the camera.
+    pub fn rect_of(&self, camera: &Camera, b: &WorldBox) -> CellRect {
+        let Some((u0, v0, u1, v1)) = projected_rect(camera, b) else {
+            return CellRect { cols: (0, self.cols), rows: (0, self.rows) };
+        };
+        let c = f64::from(self.cell_px);
+        let clamp = |x: f64, n: u32| x.clamp(0.0, f64::from(n)) as u32;
+        CellRect {
+            cols: (clamp((u0 / c).floor() - 1.0, self.cols), clamp((u1 / c).ceil() + 1.0, self.cols)),
+            rows: (clamp((v0 / c).floor() - 1.0, self.rows), clamp((v1 / c).ceil() + 1.0, self.rows)),
+        }
+    }
+
+    /// Whether the ray of cell `(col, row)` meets box `b` in front of the camera.
+    pub fn hits(&self, col: u32, row: u32, b: &WorldBox) -> bool {
+        let inv = &self.inverse[row as usize * self.cols as usize + col as usize];
+        let (mut near, mut far) = (0.0f64, f64::INFINITY);
+        for k in 0..3 {
+            let t0 = (b.min(k) - self.origin[k]) * inv[k];
+            let t1 = (b.max(k) - self.origin[k]) * inv[k];
+            // A ray parallel to a face: 0 · ∞ is NaN, and min/max skip NaN.
+            near = near.max(t0.min(t1));
+            far = far.min(t0.max(t1));
+        }
+        near <= far
+    }
+
+    /// The mask the boxes would cast: a cell is foreground when its ray meets any of them.
+    pub fn render(&self, camera: &Camera, boxes: &[WorldBox]) -> Foreground {
+        let mut mask = self.blank.clone();
+        for b in boxes {
+            for (col, row) in self.rect_of(camera, b).cells() {
+                if !mask.get(col, row) && self.hits(col, row, b) {
+                    mask.set(col, row, true);
+                }
+            }
+        }
+        mask
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::visibility::first_hit;
+    use nalgebra::{IsometryMatrix3, Matrix3, Rotation3, Translation3};
+
+    fn camera() -> Camera {
+        // At (1, 0.1, 0.4) looking at (0.5, 0, 0.05).
+        let eye = Vector3::new(1.0, 0.1, 0.4);
+        let z = (Vector3::new(0.5, 0.0, 0.05) - eye).normalize();
+        let x = z.cross(&Vector3::z()).normalize();
+        let y = z.cross(&x);
+        Camera {
+            t_world_camera: IsometryMatrix3::from_parts(
+                Translation3::from(eye),
+                Rotation3::from_matrix_unchecked(Matrix3::from_columns(&[x, y, z])),
+            ),
+            k: Matrix3::new(600.0, 0.0, 360.0, 0.0, 600.0, 270.0, 0.0, 0.0, 1.0),
+            width: 720,
+            height: 540,
+        }
+    }
+
+    #[test]
+    fn the_silhouette_is_what_parry_sees() {
+        let cam = camera();
+        let boxes = [
+            WorldBox::new(Vector3::new(0.5, 0.0, 0.015), Vector3::new(0.04, 0.02, 0.015)),
+            WorldBox::new(Vector3::new(0.48, 0.05, 0.05), Vector3::new(0.02, 0.02, 0.02)),
+            WorldBox::new(Vector3::new(0.55, -0.06, 0.03), Vector3::new(0.08, 0.02, 0.005)),
+        ];
+        let mask = Foreground::for_camera(&cam, 4).unwrap();
+        let s = Silhouette::new(&cam, &mask);
+        let rendered = s.render(&cam, &boxes);
+        let mut by_parry = 0;
+        for row in 0..mask.rows {
+            for col in 0..mask.cols {
+                let (u, v) = mask.cell_center(col, row);
+                let (o, d) = pixel_ray(&cam, u, v);
+                let hit = first_hit(&boxes, &o, &d).is_some();
+                by_parry += usize::from(hit);
+                assert_eq!(rendered.get(col, row), hit, "cell ({col}, {row})");
+            }
+        }
+        assert!(by_parry > 300, "the boxes cover {by_parry} cells");
+    }
+}
