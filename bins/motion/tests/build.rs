@@ -71,15 +71,16 @@ fn a_place_out_of_reach_is_refused_naming_the_step_and_phase() {
 
 #[test]
 fn a_plan_whose_palm_would_hit_a_placed_primitive_is_refused() {
-    // Planned keeping only the fingers clear at the place (and not polished), B's plan for
-    // seed 1 sets a cube down beside what is placed, and the gripper's body would hit it.
-    // Motion finds that before the arm moves.
+    // Planned keeping only the fingers clear at the place (and neither polished nor fitted to
+    // the foreground mask), B's plan for seed 1 sets a cube down beside what is placed, and
+    // the gripper's body would hit it. Motion finds that before the arm moves.
     let cell = cell();
     let c = suite::paper_structures().swap_remove(1);
     let fingers_only = Settings::default().seeded(1).with(|p| {
         p.palm_clearance = false;
         p.descent_clearance_m = 0.0;
         p.polish_moves = 0;
+        p.use_foreground_mask = false;
     });
     let (plan, _) = solve(&c.synth.scene, &fingers_only, &mut || false).unwrap();
     let e = plan_build(&cell, &c.synth.scene, &plan, &cell.home).unwrap_err();

@@ -336,15 +336,20 @@ pub fn bench(options: &BenchOptions, base: &Settings) -> String {
             options.generated,
             100.0 * ok as f64 / options.generated as f64
         );
-        // The same scenes without negative evidence (the camera consulted for nothing).
-        let blind = base.with(|p| {
+        // The same scenes without the foreground mask, and without any negative evidence
+        // (neither the camera nor the mask consulted).
+        let unmasked = base.with(|p| p.use_foreground_mask = false);
+        let blind = unmasked.with(|p| {
             p.inferred_visible_max = 1.0;
             p.detected_visible_min = 0.0;
         });
-        let blind_runs: Vec<Run> = (0..options.generated).map(|k| run_one(&suite::generated(k), &blind)).collect();
-        // And with it, but without the polish of the best build's inferred primitives.
-        let rough = base.with(|p| p.polish_moves = 0);
-        let rough_runs: Vec<Run> = (0..options.generated).map(|k| run_one(&suite::generated(k), &rough)).collect();
+        let on_all = |settings: &Settings| -> Vec<Run> {
+            (0..options.generated).map(|k| run_one(&suite::generated(k), settings)).collect()
+        };
+        let unmasked_runs = on_all(&unmasked);
+        let blind_runs = on_all(&blind);
+        // And with all of it, but without the polish of the best build.
+        let rough_runs = on_all(&base.with(|p| p.polish_moves = 0));
         let _ = writeln!(
             out,
             "\n### Copy fidelity on the generated suite (within {:.0} cm, one to one by type and turn)\n",
@@ -354,9 +359,13 @@ pub fn bench(options: &BenchOptions, base: &Settings) -> String {
             out,
             "| negative evidence | success | copy fidelity, mean | hidden recovered | median ms | slowest ms |\n|---|---|---|---|---|---|"
         );
-        for (name, runs) in
-            [("on (the default)", &runs), ("on, no polish (`polish_moves = 0`)", &rough_runs), ("off", &blind_runs)]
-        {
+        let rows = [
+            ("camera and foreground mask (the default)", &runs),
+            ("camera and mask, no polish (`polish_moves = 0`)", &rough_runs),
+            ("camera only (`use_foreground_mask = false`)", &unmasked_runs),
+            ("off: neither camera nor mask", &blind_runs),
+        ];
+        for (name, runs) in rows {
             let fid: Vec<f64> = runs.iter().map(|r| r.fidelity.copy()).collect();
             let (hidden, hidden_total) =
                 runs.iter().fold((0, 0), |(a, b), r| (a + r.fidelity.hidden_recovered, b + r.fidelity.hidden_total));
@@ -372,27 +381,33 @@ pub fn bench(options: &BenchOptions, base: &Settings) -> String {
                 times.iter().copied().fold(0.0, f64::max)
             );
         }
-        // The ceiling: the true build, placed as this planner places any build.
-        let (mut fid, mut hidden, mut hidden_total, mut unplaced) = (Vec::new(), 0, 0, Vec::new());
-        for k in 0..options.generated {
-            let g = suite::generated(k);
-            match true_build_plan(&g.synth, base) {
-                Some(plan) => {
-                    let f = fidelity(&g.synth, &plan, TOLERANCE_M);
-                    fid.push(f.copy());
-                    (hidden, hidden_total) = (hidden + f.hidden_recovered, hidden_total + f.hidden_total);
+        // The ceiling: the true build, placed (and fitted to the mask) as this planner
+        // places any build, with and without the mask.
+        for (name, settings) in [("with the mask", base), ("camera only", &unmasked)] {
+            let (mut fid, mut hidden, mut hidden_total, mut unplaced) = (Vec::new(), 0, 0, Vec::new());
+            for k in 0..options.generated {
+                let g = suite::generated(k);
+                match true_build_plan(&g.synth, settings) {
+                    Some(plan) => {
+                        let f = fidelity(&g.synth, &plan, TOLERANCE_M);
+                        fid.push(f.copy());
+                        (hidden, hidden_total) = (hidden + f.hidden_recovered, hidden_total + f.hidden_total);
+                    }
+                    None => unplaced.push(g.name),
                 }
-                None => unplaced.push(g.name),
             }
-        }
-        let _ = writeln!(
-            out,
-            "| the true build, placed by this planner (its ceiling) | — | {:.3} | {hidden}/{hidden_total} ({:.0} %) | — | — |",
-            mean_std(&fid).0,
-            100.0 * hidden as f64 / hidden_total.max(1) as f64
-        );
-        if !unplaced.is_empty() {
-            let _ = writeln!(out, "the QP could not place the true build of {unplaced:?}: left out of the ceiling");
+            let _ = writeln!(
+                out,
+                "| the true build, placed by this planner ({name}: its ceiling) | — | {:.3} | {hidden}/{hidden_total} ({:.0} %) | — | — |",
+                mean_std(&fid).0,
+                100.0 * hidden as f64 / hidden_total.max(1) as f64
+            );
+            if !unplaced.is_empty() {
+                let _ = writeln!(
+                    out,
+                    "({name}: the QP could not place the true build of {unplaced:?}, left out of its ceiling)"
+                );
+            }
         }
         if base.planner.palm_clearance {
             let fingers_only = base.with(|p| p.palm_clearance = false);

@@ -14,7 +14,7 @@ use crate::plan_output::to_plan;
 use crate::positions::{Rigour, place_as};
 use crate::problem::Problem;
 use crate::reward::Matches;
-use crate::search::{Candidate, OffCentre, Outcome, Stats, StopReason, in_build_order};
+use crate::search::{Candidate, OffCentre, Outcome, Stats, StopReason, fitted, in_build_order};
 use crate::settings::Settings;
 use crate::synth::{Source, Synthesized, truth_build};
 
@@ -108,7 +108,7 @@ pub fn true_build_plan(synth: &Synthesized, settings: &Settings) -> Option<Plan>
     let (state, placement) = in_build_order(&problem, &state, placement);
     let matches = Matches::of(&problem, &state, &placement);
     let off_centre = OffCentre::of(&state, &placement);
-    let best = Candidate::judged(&problem, settings, state, placement, matches, off_centre);
+    let best = fitted(&problem, settings, Candidate::judged(&problem, settings, state, placement, matches, off_centre));
     let outcome = Outcome { best: Some(best), stats: Stats::default(), stop: StopReason::Matched, elapsed_ms: 0.0 };
     Some(to_plan(&problem, settings, &outcome))
 }

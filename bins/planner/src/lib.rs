@@ -20,6 +20,7 @@ pub mod bench;
 pub mod convex;
 pub mod evidence;
 pub mod fidelity;
+pub mod foreground_fit;
 #[cfg(feature = "physics")]
 pub mod physics;
 pub mod plan_output;

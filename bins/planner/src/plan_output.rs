@@ -17,8 +17,11 @@ pub fn solve(
     settings: &Settings,
     cancel: &mut dyn FnMut() -> bool,
 ) -> Result<(Plan, Outcome), ProblemError> {
+    let started = std::time::Instant::now();
     let problem = Problem::new(scene, settings)?;
-    let outcome = search(&problem, settings, cancel);
+    let mut outcome = search(&problem, settings, cancel);
+    // The time to plan includes reading the scene into a problem (its hiding spots).
+    outcome.elapsed_ms = started.elapsed().as_secs_f64() * 1e3;
     let plan = to_plan(&problem, settings, &outcome);
     Ok((plan, outcome))
 }

@@ -9,6 +9,7 @@ use copycell_model::{Camera, ContentId, Name, Pose, Scene};
 use nalgebra::{Vector2, Vector3};
 
 use crate::evidence;
+use crate::foreground_fit::MaskEvidence;
 use crate::settings::Settings;
 
 /// The most primitives, and detections, one problem holds (sets of them are 64-bit masks).
@@ -90,6 +91,8 @@ pub struct Problem {
     pub matchable: usize,
     /// The camera that saw the target, if the scene says: the source of negative evidence.
     pub camera: Option<Camera>,
+    /// The target image's foreground mask, if the scene has one (and a camera).
+    pub mask: Option<MaskEvidence>,
 }
 
 impl Problem {
@@ -178,22 +181,52 @@ impl Problem {
             hiding_spots: Vec::new(),
             matchable: 0,
             camera: scene.camera.clone(),
+            mask: None,
         };
         problem.matchable = problem.matchable_bound();
         let inferred_max = settings.planner.inferred_visible_max;
-        if let Some(camera) = &problem.camera
-            && inferred_max < 1.0
+        if settings.planner.use_foreground_mask
+            && let (Some(camera), Some(mask)) = (&scene.camera, &scene.foreground)
         {
-            let spare: Vec<(Vector3<f64>, usize)> = (0..problem.types.len())
+            problem.mask = Some(MaskEvidence::new(camera, mask, problem.anchor));
+        }
+        if problem.camera.is_some() && (inferred_max < 1.0 || problem.mask.is_some()) {
+            let mut spare: Vec<(Vector3<f64>, usize)> = (0..problem.types.len())
                 .map(|ty| {
                     let detected = problem.targets.iter().filter(|t| t.ty == ty).count();
                     (problem.types[ty].size, problem.prims_of_type[ty].len().saturating_sub(detected))
                 })
                 .collect();
-            let detected: Vec<WorldBox> = (0..problem.targets.len()).map(|t| problem.target_box(t)).collect();
-            let hand = settings.gripper.finger_length_m + settings.gripper.palm_m[2];
-            problem.hiding_spots =
-                evidence::hiding_spots(camera, &spare, &detected, problem.anchor, problem.table_z, inferred_max, hand);
+            let mut detected: Vec<WorldBox> = (0..problem.targets.len()).map(|t| problem.target_box(t)).collect();
+            // Where the mask shows hidden primitives first, then hidden from the camera.
+            let mut spots = vec![Vec::new(); problem.types.len()];
+            if let Some(mask) = &problem.mask {
+                spots = mask.spots(&spare, &detected, problem.table_z);
+                for (ty, found) in spots.iter().enumerate() {
+                    spare[ty].1 -= found.len();
+                    for s in found {
+                        let rotated = s.hides[1];
+                        let at = Vector3::new(s.xy.x, s.xy.y, problem.table_z + spare[ty].0.z / 2.0);
+                        detected.push(WorldBox::primitive(&spare[ty].0, rotated, at));
+                    }
+                }
+            }
+            if let Some(camera) = problem.camera.as_ref().filter(|_| inferred_max < 1.0) {
+                let hand = settings.gripper.finger_length_m + settings.gripper.palm_m[2];
+                let hidden = evidence::hiding_spots(
+                    camera,
+                    &spare,
+                    &detected,
+                    problem.anchor,
+                    problem.table_z,
+                    inferred_max,
+                    hand,
+                );
+                for (ty, h) in hidden.into_iter().enumerate() {
+                    spots[ty].extend(h);
+                }
+            }
+            problem.hiding_spots = spots;
         }
         Ok(problem)
     }

@@ -29,12 +29,13 @@ use rand::{Rng, SeedableRng};
 
 use crate::evidence;
 use crate::polish;
-use crate::positions::{Placement, PlacementError, Rigour, place_as};
+use crate::positions::{self, Goal, Placement, PlacementError, Rigour, place_as, place_towards};
 use crate::problem::Problem;
 use crate::reward::Matches;
 use crate::settings::{Search, Settings};
 use crate::stability::{self, Stability};
-use crate::strips::{Action, Item, Rules, State, SupportKind};
+use crate::strips::{Action, Item, Rules, State, Support, SupportKind};
+use copycell_geometry::WorldBox;
 
 const UCT_C: f64 = std::f64::consts::SQRT_2;
 
@@ -52,18 +53,23 @@ pub struct Candidate {
     pub state: State,
     pub placement: Placement,
     pub matches: Matches,
-    /// Inferred primitives the scene's camera would plainly see ([`crate::evidence`]).
+    /// What contradicts the image: inferred primitives the scene's camera would plainly see,
+    /// detected ones it would not ([`crate::evidence`]), and solid patches where its
+    /// silhouette and the foreground mask disagree ([`crate::foreground_fit`]).
     pub contradictions: usize,
     /// How far its stacked primitives sit from the middle of what carries them ([`OffCentre`]).
     pub off_centre: OffCentre,
     /// What ranks candidates that explain the image equally well ([`untidiness`]).
     pub untidiness: f64,
+    /// Cells where its silhouette and the scene's foreground mask disagree (0 without one).
+    pub disagreement: usize,
 }
 
 impl Candidate {
     /// A placed build (its steps in the order `placement` builds them) as a candidate: what
-    /// the camera says of it ([`evidence::judge`]), and its untidiness with the inferred
-    /// primitives' visibility counted in.
+    /// the camera says of it ([`evidence::judge`]) and what the foreground mask does
+    /// ([`crate::foreground_fit::MaskEvidence::judge`]), and its untidiness with the inferred
+    /// primitives' visibility and the mask's disagreement counted in.
     pub fn judged(
         problem: &Problem,
         settings: &Settings,
@@ -74,8 +80,18 @@ impl Candidate {
     ) -> Candidate {
         let p = &settings.planner;
         let seen = evidence::judge(problem, &state, &placement, p.inferred_visible_max, p.detected_visible_min);
-        let untidiness = untidiness(&off_centre, &matches) + p.inferred_seen_cost_m2 * seen.inferred_seen;
-        Candidate { state, placement, matches, contradictions: seen.contradictions, off_centre, untidiness }
+        let mut untidiness = untidiness(&off_centre, &matches) + p.inferred_seen_cost_m2 * seen.inferred_seen;
+        let mut disagreement = 0;
+        let mut contradictions = seen.contradictions;
+        if let Some(mask) = &problem.mask {
+            let boxes: Vec<WorldBox> =
+                (0..problem.n() as u8).map(|k| placement.world_box(problem, &state, k)).collect();
+            let judged = mask.judge(&boxes);
+            disagreement = judged.disagreement;
+            contradictions += judged.patches;
+            untidiness += p.foreground_cost_m2 * disagreement as f64;
+        }
+        Candidate { state, placement, matches, contradictions, off_centre, untidiness, disagreement }
     }
 }
 
@@ -164,6 +180,8 @@ pub struct Stats {
     /// Builds the polish placed ([`crate::polish`]), and how many of them became the best.
     pub polish_moves: u64,
     pub polished: u64,
+    /// Inferred primitives the foreground fit moved ([`crate::foreground_fit`]).
+    pub fitted: u64,
 }
 
 #[derive(Clone, Debug)]
@@ -184,7 +202,7 @@ pub fn search(problem: &Problem, settings: &Settings, cancel: &mut dyn FnMut() -
     };
     let stop = match stop {
         StopReason::Cancelled | StopReason::TimeLimit => stop,
-        _ => run.polish(started, cancel).unwrap_or(stop),
+        _ => run.polish(started, cancel).or_else(|| run.fit(started, cancel)).unwrap_or(stop),
     };
     Outcome { best: run.best, stats: run.stats, stop, elapsed_ms: started.elapsed().as_secs_f64() * 1e3 }
 }
@@ -637,13 +655,13 @@ impl<'a> Run<'a> {
                 }
                 let Some(next) = polish::apply(self.problem, &self.rules, &state, mv) else { continue };
                 self.stats.polish_moves += 1;
-                self.judge(&next);
+                self.judge_neighbour(&next);
                 // And the same with a detection left open matched, if the move lets one be.
                 if let Some(claimed) = polish::claim(self.problem, &self.rules, &next)
                     && self.stats.polish_moves < budget
                 {
                     self.stats.polish_moves += 1;
-                    self.judge(&claimed);
+                    self.judge_neighbour(&claimed);
                 }
             }
             if self.kept == kept {
@@ -653,6 +671,126 @@ impl<'a> Run<'a> {
         }
         None
     }
+}
+
+impl Run<'_> {
+    /// Moves the best plan's inferred primitives, one at a time in build order, to where the
+    /// scene's foreground mask shows them ([`crate::foreground_fit`]): each is pulled there
+    /// by the position QP as hard as a detection pulls, and the plan is kept only if its
+    /// silhouette agrees with the mask better, it matches as many detections, contradicts
+    /// the image no more and stands. Like the polish, it stops when the caller cancels or the
+    /// time limit passes, keeping what it fitted so far.
+    fn fit(&mut self, started: Instant, cancel: &mut dyn FnMut() -> bool) -> Option<StopReason> {
+        let best = self.best.take()?;
+        let limit = self.settings.time_limit;
+        let mut stop = None;
+        let mut poll = || {
+            if cancel() {
+                stop = Some(StopReason::Cancelled);
+            } else if limit.is_some_and(|limit| started.elapsed() >= limit) {
+                stop = Some(StopReason::TimeLimit);
+            }
+            stop.is_some()
+        };
+        let fitted = self.fit_candidate(best, true, true, &mut poll);
+        self.best = Some(fitted);
+        stop
+    }
+
+    /// `current` with each inferred primitive, in build order, pulled to where it best
+    /// agrees with the mask ([`MaskEvidence::best_spot`], anywhere when `anywhere` and it
+    /// neither carries nor rests on anything, else near where it stands) as hard as a
+    /// detection pulls; a move is kept only if the silhouette then agrees better, the plan
+    /// matches as many detections, contradicts the image no more and (if `checked`) stands.
+    /// `interrupted` is polled before each primitive; it stops the fit, keeping what was
+    /// fitted.
+    fn fit_candidate(
+        &mut self,
+        mut current: Candidate,
+        anywhere: bool,
+        checked: bool,
+        interrupted: &mut dyn FnMut() -> bool,
+    ) -> Candidate {
+        let (problem, settings) = (self.problem, self.settings);
+        let Some(mask) = &problem.mask else { return current };
+        let boxes = |c: &Candidate| -> Vec<WorldBox> {
+            (0..problem.n() as u8).map(|p| c.placement.world_box(problem, &c.state, p)).collect()
+        };
+        let mut goals = positions::goals(problem, settings, &current.state);
+        let inferred: Vec<u8> = current.state.steps.iter().filter(|a| a.target.is_none()).map(|a| a.prim).collect();
+        for p in inferred {
+            if interrupted() {
+                break;
+            }
+            let state = &current.state;
+            let free = anywhere
+                && state.steps.iter().any(|a| a.prim == p && a.support == Support::Table)
+                && state.steps.iter().all(|a| a.support.supports().all(|b| b != p));
+            let Some(fit) = mask.best_spot(&boxes(&current), p as usize, free) else { continue };
+
+            let mut trial = goals.clone();
+            trial[p as usize] = Goal { weight: 1.0, xy: fit.xy };
+            for rigour in [Rigour::Paper, Rigour::LoadPaths] {
+                let Ok(placement) = place_towards(problem, settings, state, &trial, rigour) else { continue };
+                self.stats.solves += placement.solves as u64;
+                let (built, placement) = in_build_order(problem, state, placement);
+                let matches = Matches::of(problem, &built, &placement);
+                if matches.count() < current.matches.count() {
+                    continue;
+                }
+                let off_centre = OffCentre::of(&built, &placement);
+                let candidate = Candidate::judged(problem, settings, built, placement, matches, off_centre);
+                if candidate.contradictions > current.contradictions || candidate.disagreement >= current.disagreement {
+                    continue;
+                }
+                if !checked || self.stability(&candidate.state, &candidate.placement) == Stability::Stands {
+                    current = candidate;
+                    goals = trial;
+                    self.stats.fitted += 1;
+                    break;
+                }
+            }
+        }
+        current
+    }
+
+    /// Judges a neighbour of the polish: fitted to the mask first when the scene has one.
+    fn judge_neighbour(&mut self, state: &State) {
+        if self.problem.mask.is_some() {
+            self.judge_fitted(state);
+        } else {
+            self.judge(state);
+        }
+    }
+
+    /// Places, fits to the mask ([`Run::fit_candidate`], each primitive near where it
+    /// stands) and scores one neighbour of the polish, and keeps it if it beats the best and
+    /// stands; failing that, the neighbour unfitted, if it does.
+    fn judge_fitted(&mut self, state: &State) {
+        let Ok((built, placement, matches)) = self.positioned(state, Rigour::Paper) else { return };
+        if self.best.as_ref().is_some_and(|b| matches.count() < b.matches.count()) {
+            return;
+        }
+        let off_centre = OffCentre::of(&built, &placement);
+        self.stats.visibility_checks += 1;
+        let candidate = Candidate::judged(self.problem, self.settings, built, placement, matches, off_centre);
+        let fitted = self.fit_candidate(candidate.clone(), false, false, &mut || false);
+        for c in [fitted, candidate] {
+            if self.beats(&c) && self.stability(&c.state, &c.placement) == Stability::Stands {
+                self.keep(c);
+                return;
+            }
+        }
+    }
+}
+
+/// `candidate` with its inferred primitives fitted to the scene's foreground mask, as the
+/// search fits its best ([`Run::fit`]).
+pub fn fitted(problem: &Problem, settings: &Settings, candidate: Candidate) -> Candidate {
+    let mut run = Run::new(problem, settings, settings.planner.seed);
+    run.best = Some(candidate);
+    run.fit(Instant::now(), &mut || false);
+    run.best.unwrap_or_else(|| unreachable!("the fit keeps a best"))
 }
 
 /// One random rollout from the empty build, as the search's rollouts make them.

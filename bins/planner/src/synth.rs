@@ -6,10 +6,13 @@
 //! then missed `miss_rate` of the time. A detection's position gets Gaussian noise, lateral
 //! and along the viewing ray separately (depth is what a monocular estimator gets worst), and
 //! its yaw gets Gaussian noise. False positives and tilted outliers can be added on request.
+//! The scene carries the image's foreground mask, as a segmentation against the empty table
+//! would give it: the cells whose ray meets a primitive, seen or not.
 
+use copycell_geometry::silhouette::Silhouette;
 use copycell_geometry::visibility::visibility;
 use copycell_geometry::{Orientation, WorldBox};
-use copycell_model::{Camera, Detection, LayoutPrimitive, Library, Name, Pose, PrimitiveType, Scene};
+use copycell_model::{Camera, Detection, Foreground, LayoutPrimitive, Library, Name, Pose, PrimitiveType, Scene};
 use nalgebra::{IsometryMatrix3, Matrix3, Point3, Rotation3, Translation3, UnitQuaternion, Vector2, Vector3};
 use rand::rngs::SmallRng;
 use rand::{Rng, SeedableRng};
@@ -48,6 +51,8 @@ pub struct SynthSettings {
     pub outliers: usize,
     /// Rays per side of a primitive's projected rectangle when deciding visibility.
     pub visibility_samples: usize,
+    /// The foreground mask's cell (pixels), `None` for a scene without a mask.
+    pub mask_cell_px: Option<u32>,
 }
 
 impl Default for SynthSettings {
@@ -64,6 +69,7 @@ impl Default for SynthSettings {
             false_positives: 0,
             outliers: 0,
             visibility_samples: 24,
+            mask_cell_px: Some(4),
         }
     }
 }
@@ -325,7 +331,10 @@ pub fn synthesize(
         layout: layout_for(library, truth),
         target,
         camera: Some(camera.clone()),
-        foreground: None,
+        foreground: settings.mask_cell_px.and_then(|cell| {
+            let blank = Foreground::for_camera(camera, cell).ok()?;
+            Some(Silhouette::new(camera, &blank).render(camera, &boxes))
+        }),
     };
     Synthesized { scene, truth: truth.clone(), visible, sources }
 }

@@ -63,8 +63,13 @@ fn the_three_qp_forms_find_the_same_plans() {
     // Without the refinement for centred builds: it ranks builds by how centred they are,
     // which the solvers' tolerances move a little, so each may keep another of the equally
     // centred build orders it meets.
+    // Nor with the foreground mask: it ranks builds by whole cells of their silhouettes,
+    // which a tolerance's worth of difference in a position can flip.
     let b = &structures()[1];
-    let base = Settings::default().with(|p| p.refine_rollouts = 0);
+    let base = Settings::default().with(|p| {
+        p.refine_rollouts = 0;
+        p.use_foreground_mask = false;
+    });
     let plans: Vec<_> = [QpForm::Decoupled, QpForm::DecoupledClarabel, QpForm::Coupled]
         .into_iter()
         .map(|qp| solve(&b.synth.scene, &Settings { qp, ..base.clone() }, &mut || false).unwrap().0)
@@ -247,8 +252,9 @@ fn the_load_path_constraints_repair_many_builds_the_papers_constraints_let_fall(
     use copycell_planner::problem::Problem;
     use copycell_planner::search::random_build;
     use copycell_planner::stability::{self, Stability};
-    // The builds the search's own rollouts make.
-    let settings = Settings::default();
+    // The builds the search's own rollouts make (without the foreground mask, which moves
+    // the hidden primitives that carry nothing to where it shows them).
+    let settings = Settings::default().with(|p| p.use_foreground_mask = false);
     let (mut paper_falls, mut repaired, mut strict_falls) = (0, 0, 0);
     for scene in [structures().swap_remove(2), suite::generated(29), suite::generated(17)] {
         let problem = Problem::new(&scene.synth.scene, &settings).unwrap();
@@ -429,14 +435,16 @@ fn false_positives_beside_the_structure_are_left_out() {
     // hidden support. Matching it needs that support in view, or hides something that was
     // seen; the plan leaves it out, and matches every true detection. (gen-1 is the exception
     // the note of issue 8 records: its phantom ties a true detection whose own plan needs a
-    // hidden cube in plain view, where the detector missed it.)
-    let settings = Settings::default();
+    // hidden cube in plain view, where the detector missed it. With the foreground mask, it
+    // is gen-6: the notes of issue 8 say why; its case is checked on the camera alone.)
+    let camera_only = Settings::default().with(|p| p.use_foreground_mask = false);
     let matches_every_true_detection = |g: &BenchScene, plan: &copycell_model::Plan| {
         let matched: Vec<usize> = plan.steps.iter().filter_map(|s| s.detection).collect();
         g.synth.true_detections().iter().all(|d| matched.contains(d))
     };
     for k in [6, 11, 16, 21, 26] {
         let g = suite::generated(k);
+        let settings = if k == 6 { camera_only.clone() } else { Settings::default() };
         let phantom =
             g.synth.sources.iter().position(|s| *s == copycell_planner::synth::Source::FalsePositive).unwrap();
         let (plan, _) = solve(&g.synth.scene, &settings, &mut || false).unwrap();
@@ -450,7 +458,7 @@ fn false_positives_beside_the_structure_are_left_out() {
     // middle is left out. The polish swaps the phantom's cube and that brick; the column's
     // hidden brick then stands at the detection's height, and takes it.
     let g = suite::generated(6);
-    let (rough, _) = solve(&g.synth.scene, &settings.with(|p| p.polish_moves = 0), &mut || false).unwrap();
+    let (rough, _) = solve(&g.synth.scene, &camera_only.with(|p| p.polish_moves = 0), &mut || false).unwrap();
     assert!(!matches_every_true_detection(&g, &rough), "{:?}", rough.unmatched_detections);
 }
 
@@ -477,6 +485,7 @@ fn a_plan_that_matches_every_detection_but_contradicts_the_image_does_not_stop_t
     let blind = settings.with(|p| {
         p.inferred_visible_max = 1.0;
         p.detected_visible_min = 0.0;
+        p.use_foreground_mask = false;
     });
     let problem = copycell_planner::Problem::new(&g.synth.scene, &settings).unwrap();
     let (_, outcome) = solve(&g.synth.scene, &blind, &mut || false).unwrap();
@@ -507,10 +516,11 @@ fn leftover_inferred_primitives_stand_near_the_structure_out_of_the_cameras_view
 
 #[test]
 fn refining_keeps_searching_past_the_first_success_for_a_more_centred_build() {
-    // B is matched whole at the first rollout. Refinement goes on, and keeps a build at least
-    // as centred; without it the first one stands.
+    // Without the foreground mask, B is matched whole at the first rollout (the mask finds
+    // fault with that build's silhouette). Refinement goes on, and keeps a build at least as
+    // centred; without it the first one stands.
     let b = &structures()[1];
-    let first = Settings::default();
+    let first = Settings::default().with(|p| p.use_foreground_mask = false);
     let refined = first.with(|p| p.refine_rollouts = 100);
     let (_, plain) = solve(&b.synth.scene, &first, &mut || false).unwrap();
     let (_, more) = solve(&b.synth.scene, &refined, &mut || false).unwrap();
@@ -528,8 +538,9 @@ fn the_polish_turns_and_swaps_hidden_primitives_into_a_tidier_copy_that_explains
     // gen-13's first build lays the hidden plate under the cube column along x, across the
     // neighbouring brick, whose box pushes it 4 cm aside; turned, it sits under what it
     // carries, where the original has it.
+    // Without the foreground mask: with it, the first build is fitted to the mask instead.
     let g = suite::generated(13);
-    let polished = Settings::default();
+    let polished = Settings::default().with(|p| p.use_foreground_mask = false);
     let rough = polished.with(|p| p.polish_moves = 0);
     let (rough_plan, r) = solve(&g.synth.scene, &rough, &mut || false).unwrap();
     let (plan, p) = solve(&g.synth.scene, &polished, &mut || false).unwrap();
@@ -591,4 +602,45 @@ fn a_cancel_during_the_polish_stops_it_and_keeps_the_best_so_far() {
     assert_eq!(cut.stats.rollouts, whole.stats.rollouts, "the search itself ran whole");
     assert!(cut.stats.polish_moves > 0 && cut.stats.polish_moves < whole.stats.polish_moves, "{:?}", cut.stats);
     assert!(!plan.steps.is_empty(), "the best so far is kept");
+}
+
+#[test]
+fn the_foreground_mask_puts_hidden_primitives_where_the_sliver_of_them_shows() {
+    use copycell_planner::fidelity::{TOLERANCE_M, fidelity};
+    // gen-7, gen-9 and gen-15 each hide primitives of which a sliver shows (10 to 30 % of
+    // them), too little for the detector. The camera alone leaves them where they would be
+    // hidden; the mask puts them where they show, and the copy recovers more of them.
+    let masked = Settings::default();
+    let camera_only = masked.with(|p| p.use_foreground_mask = false);
+    for k in [7, 9, 15] {
+        let g = suite::generated(k);
+        assert!(g.synth.scene.foreground.is_some(), "the synthesiser gives the mask");
+        let (with, outcome) = solve(&g.synth.scene, &masked, &mut || false).unwrap();
+        let (without, _) = solve(&g.synth.scene, &camera_only, &mut || false).unwrap();
+        let recovered = |plan| fidelity(&g.synth, plan, TOLERANCE_M).hidden_recovered;
+        assert!(recovered(&with) > recovered(&without), "gen-{k}: {} vs {}", recovered(&with), recovered(&without));
+        verify(&g.synth.scene, &with, &masked).unwrap();
+        // The plan's silhouette, cast from its steps, is the one the search judged.
+        let problem = copycell_planner::Problem::new(&g.synth.scene, &masked).unwrap();
+        let mask = problem.mask.as_ref().unwrap();
+        let boxes = |plan: &copycell_model::Plan| -> Vec<copycell_geometry::WorldBox> {
+            plan.steps
+                .iter()
+                .map(|s| {
+                    let size = g.synth.scene.library.get(s.type_name.as_str()).unwrap().size;
+                    copycell_geometry::WorldBox::primitive(&size, s.rotated, s.place.position())
+                })
+                .collect()
+        };
+        let judged = mask.judge(&boxes(&with));
+        assert_eq!(judged.disagreement, outcome.best.as_ref().unwrap().disagreement, "gen-{k}");
+        assert!(judged.disagreement > 0 && judged.disagreement < mask.judge(&[]).disagreement, "gen-{k}: {judged:?}");
+    }
+    // Without a mask in the scene, the setting changes nothing.
+    let g = suite::generated(9);
+    let mut scene = g.synth.scene.clone();
+    scene.foreground = None;
+    let (a, _) = solve(&scene, &masked, &mut || false).unwrap();
+    let (b, _) = solve(&scene, &camera_only, &mut || false).unwrap();
+    assert_eq!(a.steps, b.steps);
 }

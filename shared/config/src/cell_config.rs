@@ -529,6 +529,16 @@ pub struct PlannerSection {
     /// primitive the camera would see (m² per unit of visible fraction; 0, or
     /// `inferred_visible_max` 1, leaves visibility out of the ranking).
     pub inferred_seen_cost_m2: f64,
+    /// Use the scene's foreground mask, when it has one: inferred primitives that neither
+    /// carry nor rest on a detection go first where they would explain the structure's cells
+    /// no detected primitive covers, and each inferred primitive of the final plan moves to
+    /// where the part of it the camera would see best matches the mask, the plan kept only
+    /// if it still stands, matches as many detections and contradicts the image no more.
+    pub use_foreground_mask: bool,
+    /// With a foreground mask, each cell where a plan's silhouette and the mask disagree
+    /// costs this much untidiness (m²): of plans that explain the detections equally well,
+    /// the one whose hidden primitives show where the mask does wins.
+    pub foreground_cost_m2: f64,
 }
 
 impl Default for PlannerSection {
@@ -556,6 +566,8 @@ impl Default for PlannerSection {
             refine_rollouts: 0,
             polish_moves: 200,
             inferred_seen_cost_m2: 1e-3,
+            use_foreground_mask: true,
+            foreground_cost_m2: 1e-5,
         }
     }
 }
@@ -744,6 +756,7 @@ impl CellConfig {
         positive("planner.min_contact_m", pl.min_contact_m)?;
         non_negative("planner.friction", pl.friction)?;
         non_negative("planner.inferred_seen_cost_m2", pl.inferred_seen_cost_m2)?;
+        non_negative("planner.foreground_cost_m2", pl.foreground_cost_m2)?;
         non_negative("planner.descent_clearance_m", pl.descent_clearance_m)?;
         if pl.gripper_clearance && self.motion.approach_height_m > pl.descent_clearance_m + 1e-9 {
             return Err(InputError::field(
@@ -992,6 +1005,7 @@ layout_camera = "demo/layout-camera.json"
             ),
             (MINIMAL.replace("objects.toml", "missing.toml"), "perception.library", "does not exist"),
             (format!("{MINIMAL}[table]\nz = 0.0\nheight = 1\n"), "table.height", "unknown field `height`"),
+            (format!("{MINIMAL}[planner]\nforeground_cost_m2 = -1e-5\n"), "planner.foreground_cost_m2", "zero or more"),
             (
                 format!("{MINIMAL}[planner]\ninferred_seen_cost_m2 = -0.001\n"),
                 "planner.inferred_seen_cost_m2",

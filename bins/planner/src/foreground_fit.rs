@@ -1,0 +1,326 @@
+//! Fitting inferred primitives to the image's foreground mask.
+//!
+//! The detections say nothing of a primitive the estimator missed, but a mostly hidden
+//! primitive still shows a sliver, and the mask has it: cells of the structure that no
+//! detected primitive covers. Where the plan's silhouette and the mask disagree, an inferred
+//! primitive is in the wrong place: moved so that what the camera would see of it covers
+//! such cells (and no table), it stands where the original does. This module scores a
+//! candidate's silhouette against the mask and finds, for one inferred primitive, the spot
+//! that agrees best; the search ([`crate::search`]) pulls the primitive there with the
+//! position QP and keeps the result only if it is still a valid plan.
+
+use copycell_geometry::WorldBox;
+use copycell_geometry::silhouette::Silhouette;
+use copycell_geometry::visibility::pixel_ray;
+use copycell_model::{Camera, Foreground};
+use nalgebra::{Vector2, Vector3};
+
+use crate::evidence::Spot;
+
+/// How far around its place an inferred primitive is tried (m): supports shift by a few
+/// centimetres under what they carry. One on the table that carries nothing may be anywhere
+/// its silhouette would cover cells no other box explains.
+const LOCAL_REACH_M: f64 = 0.05;
+/// Spots are tried on a grid this coarse (m), then this fine around the best (m).
+const COARSE_STEP_M: f64 = 0.01;
+const FINE_STEP_M: f64 = 0.0025;
+/// A primitive that carries nothing stays within this of the structure's anchor, per axis
+/// (m): a cell high on the structure, traced back to the table, lands far behind it, where
+/// a primitive would be a long way from what it belongs to.
+const FREE_REACH_M: f64 = 0.2;
+/// At most this many coarse steps each way.
+const MAX_COARSE_STEPS: i32 = 60;
+
+/// The mask, with the rays to compare candidate silhouettes against it.
+#[derive(Clone, Debug)]
+pub struct MaskEvidence {
+    camera: Camera,
+    mask: Foreground,
+    silhouette: Silhouette,
+    /// Where the detected structure stands (its detections' centroid): a primitive that
+    /// carries nothing is looked for within [`FREE_REACH_M`] of it.
+    anchor: Vector2<f64>,
+}
+
+impl PartialEq for MaskEvidence {
+    /// The rays follow from the camera and the mask.
+    fn eq(&self, other: &Self) -> bool {
+        self.camera == other.camera && self.mask == other.mask && self.anchor == other.anchor
+    }
+}
+
+/// How a candidate's silhouette compares with the mask.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Judgement {
+    /// Cells where they disagree.
+    pub disagreement: usize,
+    /// Solid patches of such cells, at least [`PATCH_MIN`] cells of core each: a part of
+    /// the structure the plan leaves unexplained, or a part of the plan the camera would have
+    /// seen standing on the table. Each contradicts the image.
+    pub patches: usize,
+}
+
+/// The core cells a patch of disagreement needs to contradict the image.
+pub const PATCH_MIN: usize = 4;
+
+/// The best spot found for one primitive.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Fit {
+    pub xy: Vector2<f64>,
+    /// How many fewer cells disagree with the mask there than where it stands.
+    pub gain: usize,
+}
+
+impl MaskEvidence {
+    /// The mask of `camera`'s image of a structure around `anchor`.
+    pub fn new(camera: &Camera, mask: &Foreground, anchor: Vector2<f64>) -> MaskEvidence {
+        MaskEvidence { camera: camera.clone(), mask: mask.clone(), silhouette: Silhouette::new(camera, mask), anchor }
+    }
+
+    /// How many cells the boxes' silhouette and the mask disagree on.
+    pub fn disagreement(&self, boxes: &[WorldBox]) -> usize {
+        self.judge(boxes).disagreement
+    }
+
+    /// Where the boxes' silhouette and the mask disagree: how many cells, and how many solid
+    /// patches of them (see [`Judgement::patches`]).
+    pub fn judge(&self, boxes: &[WorldBox]) -> Judgement {
+        let cast = self.silhouette.render(&self.camera, boxes);
+        let Some(off) = cast.differing(&self.mask) else { return Judgement::default() };
+        // Of the cells that disagree, the core: those whose four neighbours disagree too. A
+        // pose error leaves thin slivers along a box's edges, with no core.
+        let at = |c: i64, r: i64| c >= 0 && r >= 0 && off.get(c as u32, r as u32);
+        let core = |c: i64, r: i64| at(c, r) && at(c - 1, r) && at(c + 1, r) && at(c, r - 1) && at(c, r + 1);
+        let patches = groups(&off, core).iter().filter(|g| g.len() >= PATCH_MIN).count();
+        Judgement { disagreement: off.count(), patches }
+    }
+
+    /// Where box `p` of `boxes`, moved horizontally, best agrees with the mask: tried within
+    /// [`LOCAL_REACH_M`] of where it stands, and, when `free` (nothing rests on it and it
+    /// rests on the table), anywhere its silhouette would cover cells nothing else explains.
+    /// `None` when no spot agrees better.
+    pub fn best_spot(&self, boxes: &[WorldBox], p: usize, free: bool) -> Option<Fit> {
+        let others: Vec<WorldBox> = boxes.iter().enumerate().filter(|&(k, _)| k != p).map(|(_, b)| *b).collect();
+        let cover = Coverage::new(&self.camera, &self.mask, &self.silhouette, &others);
+        let here = boxes[p];
+        let start = cover.cost(self, &here);
+        let mut best = (start, here.center.xy());
+        let reach = Vector2::repeat(LOCAL_REACH_M);
+        cover.search(self, &mut best, &here, (here.center.xy() - reach, here.center.xy() + reach));
+        if let Some(region) = cover.reaching(self, &here).filter(|_| free) {
+            cover.search(self, &mut best, &here, region);
+        }
+        let gain = (start - best.0).max(0) as usize;
+        (gain > 0).then_some(Fit { xy: best.1, gain })
+    }
+
+    /// Where the primitives that neither carry nor rest on a detection show in the mask: for
+    /// each type (`size`, how many spare), the table spots, each with the yaw it fits at,
+    /// where one of them would explain at least [`MIN_SPOT_GAIN`] cells of the structure that
+    /// the detected boxes (and the spots taken before) leave unexplained, best first.
+    pub fn spots(&self, types: &[(Vector3<f64>, usize)], detected: &[WorldBox], table_z: f64) -> Vec<Vec<Spot>> {
+        let mut boxes = detected.to_vec();
+        let mut out = vec![Vec::new(); types.len()];
+        let mut order: Vec<usize> = (0..types.len()).collect();
+        order.sort_by(|&a, &b| (types[b].0.x * types[b].0.y).total_cmp(&(types[a].0.x * types[a].0.y)).then(a.cmp(&b)));
+        for ty in order {
+            let (size, count) = types[ty];
+            while out[ty].len() < count {
+                let cover = Coverage::new(&self.camera, &self.mask, &self.silhouette, &boxes);
+                let mut found: Option<(isize, Vector2<f64>, bool)> = None;
+                for rotated in [false, true] {
+                    let b = WorldBox::primitive(&size, rotated, Vector3::new(0.0, 0.0, table_z + size.z / 2.0));
+                    let Some(region) = cover.reaching(self, &b) else { continue };
+                    let mut best = (-(MIN_SPOT_GAIN as isize) + 1, Vector2::zeros());
+                    let before = best;
+                    cover.search(self, &mut best, &b, region);
+                    if best != before && found.is_none_or(|f| best.0 < f.0) {
+                        found = Some((best.0, best.1, rotated));
+                    }
+                }
+                let Some((_, xy, rotated)) = found else { break };
+                boxes.push(WorldBox::primitive(&size, rotated, Vector3::new(xy.x, xy.y, table_z + size.z / 2.0)));
+                let mut hides = [false; 2];
+                hides[usize::from(rotated)] = true;
+                out[ty].push(Spot { xy, hides });
+            }
+        }
+        out
+    }
+}
+
+/// Spots that explain fewer cells of the structure than this are noise (a detection's box a
+/// little off its silhouette), not a hidden primitive; and the unexplained cells of the
+/// structure are looked for in groups at least this large.
+pub const MIN_SPOT_GAIN: usize = 6;
+
+/// The groups of 8-connected cells `(col, row)` for which `member` holds, each grown by
+/// flood fill from a cell of `seeds` (a member outside `seeds` is reached only through them).
+fn groups(seeds: &Foreground, member: impl Fn(i64, i64) -> bool) -> Vec<Vec<(u32, u32)>> {
+    let cols = i64::from(seeds.cols);
+    let mut seen = vec![false; seeds.len()];
+    let mut out = Vec::new();
+    for (c, r) in seeds.cells() {
+        let (c, r) = (i64::from(c), i64::from(r));
+        if seen[(r * cols + c) as usize] || !member(c, r) {
+            continue;
+        }
+        seen[(r * cols + c) as usize] = true;
+        let mut group = vec![(c as u32, r as u32)];
+        let mut k = 0;
+        while k < group.len() {
+            let (c, r) = (i64::from(group[k].0), i64::from(group[k].1));
+            k += 1;
+            for (dc, dr) in [(-1, -1), (0, -1), (1, -1), (-1, 0), (1, 0), (-1, 1), (0, 1), (1, 1)] {
+                let (nc, nr) = (c + dc, r + dr);
+                if member(nc, nr) && !seen[(nr * cols + nc) as usize] {
+                    seen[(nr * cols + nc) as usize] = true;
+                    group.push((nc as u32, nr as u32));
+                }
+            }
+        }
+        out.push(group);
+    }
+    out
+}
+
+/// What a set of boxes covers of the mask: the ground to score one more box on.
+#[derive(Clone, Debug)]
+struct Coverage {
+    /// The cells the boxes cover.
+    covered: Foreground,
+    /// The cells of the structure they leave unexplained, in groups of at least
+    /// [`MIN_SPOT_GAIN`] touching cells (a thinner sliver beside a detected box is its pose's
+    /// error).
+    unexplained: Vec<(u32, u32)>,
+}
+
+impl Coverage {
+    fn new(camera: &Camera, mask: &Foreground, silhouette: &Silhouette, others: &[WorldBox]) -> Coverage {
+        let covered = silhouette.render(camera, others);
+        let Some(open) = mask.without(&covered) else { return Coverage { covered, unexplained: Vec::new() } };
+        let unexplained = groups(&open, |c, r| c >= 0 && r >= 0 && open.get(c as u32, r as u32))
+            .into_iter()
+            .filter(|g| g.len() >= MIN_SPOT_GAIN)
+            .flatten()
+            .collect();
+        Coverage { covered, unexplained }
+    }
+
+    /// How much the box changes the disagreement: each cell it covers that the others do
+    /// not counts +1 on the table, −1 on the structure.
+    fn cost(&self, e: &MaskEvidence, b: &WorldBox) -> isize {
+        let mut c = 0;
+        for (col, row) in e.silhouette.rect_of(&e.camera, b).cells() {
+            if !self.covered.get(col, row) && e.silhouette.hits(col, row, b) {
+                c += if e.mask.get(col, row) { -1 } else { 1 };
+            }
+        }
+        c
+    }
+
+    /// Keeps in `best` the cheapest of `b` moved (its height kept) anywhere in `region`
+    /// (lowest and highest x, y): on a grid [`COARSE_STEP_M`] apart, then finer around the
+    /// best of it.
+    fn search(
+        &self,
+        e: &MaskEvidence,
+        best: &mut (isize, Vector2<f64>),
+        b: &WorldBox,
+        region: (Vector2<f64>, Vector2<f64>),
+    ) {
+        let try_at = |xy: Vector2<f64>, best: &mut (isize, Vector2<f64>)| {
+            let c = self.cost(e, &WorldBox::new(Vector3::new(xy.x, xy.y, b.center.z), b.half));
+            if c < best.0 {
+                *best = (c, xy);
+            }
+        };
+        let (lo, hi) = region;
+        let n = ((hi - lo) / COARSE_STEP_M).map(|v| (v.ceil().max(0.0) as i32).min(MAX_COARSE_STEPS));
+        for i in 0..=n.x {
+            for j in 0..=n.y {
+                try_at(lo + Vector2::new(i as f64, j as f64) * COARSE_STEP_M, best);
+            }
+        }
+        let around = best.1;
+        let k = (COARSE_STEP_M / FINE_STEP_M).round() as i32;
+        for i in -k..=k {
+            for j in -k..=k {
+                try_at(around + Vector2::new(i as f64, j as f64) * FINE_STEP_M, best);
+            }
+        }
+    }
+
+    /// The table region from which `b` (at its height) could cover an unexplained cell of
+    /// the structure: those cells' rays where they cross its top and bottom planes, widened
+    /// by its half extents. `None` when nothing is unexplained.
+    fn reaching(&self, e: &MaskEvidence, b: &WorldBox) -> Option<(Vector2<f64>, Vector2<f64>)> {
+        let (mut lo, mut hi) = (Vector2::repeat(f64::INFINITY), Vector2::repeat(f64::NEG_INFINITY));
+        for &(col, row) in &self.unexplained {
+            let (u, v) = e.mask.cell_center(col, row);
+            let (o, d) = pixel_ray(&e.camera, u, v);
+            for z in [b.min(2), b.max(2)] {
+                let t = (z - o.z) / d.z;
+                if t.is_finite() && t > 0.0 {
+                    let hit = (o + d * t).xy().coords;
+                    lo = lo.inf(&hit);
+                    hi = hi.sup(&hit);
+                }
+            }
+        }
+        let reach = Vector2::repeat(FREE_REACH_M);
+        let (lo, hi) = ((lo - b.half.xy()).sup(&(e.anchor - reach)), (hi + b.half.xy()).inf(&(e.anchor + reach)));
+        (lo.x <= hi.x && lo.y <= hi.y).then_some((lo, hi))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::synth::look_at;
+    use nalgebra::Point3;
+
+    /// A wall 12 cm wide seen from +x, a brick behind it whose end shows beside it, and the
+    /// mask of the two.
+    fn wall_and_brick() -> (WorldBox, WorldBox, MaskEvidence) {
+        let camera = look_at(Point3::new(1.1, 0.0, 0.3), Point3::new(0.5, 0.0, 0.03));
+        let wall = WorldBox::new(Vector3::new(0.55, 0.0, 0.05), Vector3::new(0.01, 0.06, 0.05));
+        let brick = WorldBox::new(Vector3::new(0.45, 0.07, 0.015), Vector3::new(0.02, 0.04, 0.015));
+        let blank = Foreground::for_camera(&camera, 4).unwrap();
+        let mask = Silhouette::new(&camera, &blank).render(&camera, &[wall, brick]);
+        (wall, brick, MaskEvidence::new(&camera, &mask, Vector2::new(0.5, 0.0)))
+    }
+
+    /// A primitive the plan leaves out shows as a solid patch of disagreement; one a few
+    /// millimetres off leaves only a sliver, which is no patch.
+    #[test]
+    fn a_missing_primitive_is_a_patch_and_a_pose_error_is_not() {
+        let (wall, brick, evidence) = wall_and_brick();
+        assert_eq!(evidence.judge(&[wall, brick]), Judgement { disagreement: 0, patches: 0 });
+        let missing = evidence.judge(&[wall]);
+        assert_eq!(missing.patches, 1, "{missing:?}");
+        let off = WorldBox::new(wall.center + Vector3::new(0.0, 0.003, 0.0), wall.half);
+        let nudged = evidence.judge(&[off, brick]);
+        assert!(nudged.disagreement > 0 && nudged.patches == 0, "{nudged:?}");
+        // A box where the camera saw table is a patch too.
+        let phantom = WorldBox::new(Vector3::new(0.6, -0.15, 0.02), Vector3::repeat(0.02));
+        assert_eq!(evidence.judge(&[wall, brick, phantom]).patches, 1);
+    }
+
+    /// A wall hides most of a brick behind it; the mask shows the brick's end beside the
+    /// wall. From wherever it starts, the fit puts the brick where its end shows.
+    #[test]
+    fn a_hidden_brick_goes_where_its_visible_end_is() {
+        let (wall, truth, evidence) = wall_and_brick();
+        assert_eq!(evidence.disagreement(&[wall, truth]), 0);
+        for start in [Vector3::new(0.45, 0.0, 0.015), Vector3::new(0.30, -0.2, 0.015)] {
+            let guess = WorldBox::new(start, truth.half);
+            assert!(evidence.disagreement(&[wall, guess]) > 0);
+            let fit = evidence.best_spot(&[wall, guess], 1, true).expect("a better spot");
+            let placed = WorldBox::new(Vector3::new(fit.xy.x, fit.xy.y, 0.015), truth.half);
+            let left = evidence.disagreement(&[wall, placed]);
+            assert!(left <= 2, "from {start:?}: {left} cells still disagree at {:?}", fit.xy);
+            assert!((fit.xy.y - 0.07).abs() < 0.01, "from {start:?}: at {:?}", fit.xy);
+        }
+    }
+}
