@@ -146,7 +146,7 @@ fn once_exits_with_the_documented_codes() {
     let demo = cell_harness::repo().join("config/demo");
     let (code, text) = once(&cell, &demo);
     assert_eq!(code, 0, "{text}");
-    assert!(text.contains("planned scene 34938028cf61fd01 in 11 steps"), "the planner planned the demo: {text}");
+    assert!(text.contains("planned scene 25bfa7e0fc04635f in 11 steps"), "the planner planned the demo: {text}");
     assert!(text.contains("and built it"), "motion built it on the mock robot: {text}");
     assert!(cell.shm_files().is_empty(), "--once cleans up: {:#?}", cell.shm_files());
     summary_holds(&text, "the mock robot");

@@ -188,5 +188,43 @@ mod tests {
             assert!((p.pose.position() - position(t)).norm() < 0.002);
         }
         assert!(scene.camera.is_some(), "the target camera travels with the scene");
+        assert!(scene.foreground.is_some(), "and so does the mask");
+    }
+
+    /// The demo's mask is what a perfect segmentation of its target image gives: the
+    /// silhouette of its ground truth, hidden primitives and all. With
+    /// `COPYCELL_WRITE_DEMO_MASK=1` the test writes it instead.
+    #[test]
+    fn the_demo_mask_is_the_silhouette_of_its_ground_truth() {
+        use copycell_geometry::WorldBox;
+        use copycell_geometry::silhouette::Silhouette;
+        let dir = config_dir().join("demo");
+        let library = load_library(&config_dir().join("objects.toml"), 700.0, 1 << 20).unwrap();
+        let camera = read_camera(&dir.join("target-camera.json"), 1 << 20).unwrap();
+        let truth: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(dir.join("truth.json")).unwrap()).unwrap();
+        let boxes: Vec<WorldBox> = truth["target"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|t| {
+                let size = library.get(t["type"].as_str().unwrap()).unwrap().size;
+                let p = &t["pose"]["position"];
+                let at = nalgebra::Vector3::new(p[0].as_f64().unwrap(), p[1].as_f64().unwrap(), p[2].as_f64().unwrap());
+                // Upright, yaw 0 or 90° (qz = sin(yaw / 2)).
+                let turned = t["pose"]["quat_xyzw"][2].as_f64().unwrap().abs() > 0.5;
+                WorldBox::primitive(&size, turned, at)
+            })
+            .collect();
+        let cell = copycell_model::Foreground::cell_for(camera.width, camera.height, mask_image::MIN_CELL_PX);
+        let blank = copycell_model::Foreground::for_camera(&camera, cell).unwrap();
+        let silhouette = Silhouette::new(&camera, &blank).render(&camera, &boxes);
+        let path = dir.join("target-mask.pgm");
+        if std::env::var_os("COPYCELL_WRITE_DEMO_MASK").is_some() {
+            std::fs::write(&path, mask_image::to_pgm(&silhouette, camera.width, camera.height)).unwrap();
+        }
+        let mask = mask_image::read_mask(&path, &camera, 1 << 22).unwrap();
+        assert_eq!(mask, silhouette);
+        assert!(mask.count() > 500, "the structure covers {} cells", mask.count());
     }
 }
