@@ -260,16 +260,20 @@ fn bad_files_dropped_during_a_build_are_rejected_and_the_build_goes_on() {
     let unknown = unknown.to_string();
     cell.drop_into_inbox("unknown.json", unknown.as_bytes());
     cell.drop_into_inbox("huge.json", &vec![b' '; 100 << 20]);
+    // The files came while the build ran, not after it (how soon perception then rejects
+    // them, against how soon the build ends, is not what this checks).
+    let journal = std::fs::read_to_string(cell.config.state_dir().join("journal")).unwrap_or_default();
+    assert!(!journal.contains(" done"), "the files came while the build ran, not after it");
     let rejected = cell.config.rejected_dir();
+    // Generous: the other crash tests kill and restart whole cells beside this one, on two
+    // cores, while 100 MB are written and the inbox waits for them to settle.
     for name in ["bad-csv", "truncated.json", "unknown.json", "huge.json"] {
-        let error = wait_for(Duration::from_secs(20), &format!("the rejection of {name}"), || {
+        let error = wait_for(Duration::from_secs(60), &format!("the rejection of {name}"), || {
             std::fs::read_to_string(rejected.join(format!("{name}.error"))).ok()
         });
         assert!(!error.trim().is_empty(), "{name}: the .error file says why");
         assert!(rejected.join(name).exists(), "{name} moved to rejected/");
     }
-    let journal = std::fs::read_to_string(cell.config.state_dir().join("journal")).unwrap_or_default();
-    assert!(!journal.contains(" done"), "the files came while the build ran, not after it");
     let (code, text) = finish(sup, &log);
     assert_eq!(code, 0, "{text}");
     check_build(&cell, "bad files dropped during the build");
