@@ -145,7 +145,7 @@ pub fn judge(
 ) -> Evidence {
     let mut evidence = Evidence::default();
     let Some(camera) = &problem.camera else { return evidence };
-    let boxes = boxes(problem, state, placement);
+    let boxes = placement.world_boxes(problem, state);
     for p in 0..problem.n() {
         let matched = state.target_of(p as u8).is_some();
         if matched && detected_min <= 0.0 {
@@ -169,12 +169,8 @@ pub fn judge(
 /// for all without a camera.
 pub fn visible_fractions(problem: &Problem, state: &State, placement: &Placement) -> Vec<Option<f64>> {
     let Some(camera) = &problem.camera else { return vec![None; problem.n()] };
-    let boxes = boxes(problem, state, placement);
+    let boxes = placement.world_boxes(problem, state);
     (0..problem.n()).map(|p| Some(visibility(camera, &boxes, p, SAMPLES).fraction())).collect()
-}
-
-fn boxes(problem: &Problem, state: &State, placement: &Placement) -> Vec<WorldBox> {
-    (0..problem.n() as u8).map(|p| placement.world_box(problem, state, p)).collect()
 }
 
 /// Whether a tilted estimate of primitive `p`'s type lies inside its box `b`.

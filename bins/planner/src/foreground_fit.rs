@@ -63,23 +63,10 @@ pub struct Judgement {
 /// The core cells a patch of disagreement needs to contradict the image.
 pub const PATCH_MIN: usize = 4;
 
-/// The best spot found for one primitive.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Fit {
-    pub xy: Vector2<f64>,
-    /// How many fewer cells disagree with the mask there than where it stands.
-    pub gain: usize,
-}
-
 impl MaskEvidence {
     /// The mask of `camera`'s image of a structure around `anchor`.
     pub fn new(camera: &Camera, mask: &Foreground, anchor: Vector2<f64>) -> MaskEvidence {
         MaskEvidence { camera: camera.clone(), mask: mask.clone(), silhouette: Silhouette::new(camera, mask), anchor }
-    }
-
-    /// How many cells the boxes' silhouette and the mask disagree on.
-    pub fn disagreement(&self, boxes: &[WorldBox]) -> usize {
-        self.judge(boxes).disagreement
     }
 
     /// Where the boxes' silhouette and the mask disagree: how many cells, and how many solid
@@ -99,9 +86,9 @@ impl MaskEvidence {
     /// [`LOCAL_REACH_M`] of where it stands, and, when `free` (nothing rests on it and it
     /// rests on the table), anywhere its silhouette would cover cells nothing else explains.
     /// `None` when no spot agrees better.
-    pub fn best_spot(&self, boxes: &[WorldBox], p: usize, free: bool) -> Option<Fit> {
+    pub fn best_spot(&self, boxes: &[WorldBox], p: usize, free: bool) -> Option<Vector2<f64>> {
         let others: Vec<WorldBox> = boxes.iter().enumerate().filter(|&(k, _)| k != p).map(|(_, b)| *b).collect();
-        let cover = Coverage::new(&self.camera, &self.mask, &self.silhouette, &others);
+        let cover = Coverage::new(self, &others);
         let here = boxes[p];
         let start = cover.cost(self, &here);
         let mut best = (start, here.center.xy());
@@ -110,8 +97,7 @@ impl MaskEvidence {
         if let Some(region) = cover.reaching(self, &here).filter(|_| free) {
             cover.search(self, &mut best, &here, region);
         }
-        let gain = (start - best.0).max(0) as usize;
-        (gain > 0).then_some(Fit { xy: best.1, gain })
+        (best.0 < start).then_some(best.1)
     }
 
     /// Where the primitives that neither carry nor rest on a detection show in the mask: for
@@ -126,7 +112,7 @@ impl MaskEvidence {
         for ty in order {
             let (size, count) = types[ty];
             while out[ty].len() < count {
-                let cover = Coverage::new(&self.camera, &self.mask, &self.silhouette, &boxes);
+                let cover = Coverage::new(self, &boxes);
                 let mut found: Option<(isize, Vector2<f64>, bool)> = None;
                 for rotated in [false, true] {
                     let b = WorldBox::primitive(&size, rotated, Vector3::new(0.0, 0.0, table_z + size.z / 2.0));
@@ -196,9 +182,9 @@ struct Coverage {
 }
 
 impl Coverage {
-    fn new(camera: &Camera, mask: &Foreground, silhouette: &Silhouette, others: &[WorldBox]) -> Coverage {
-        let covered = silhouette.render(camera, others);
-        let Some(open) = mask.without(&covered) else { return Coverage { covered, unexplained: Vec::new() } };
+    fn new(e: &MaskEvidence, others: &[WorldBox]) -> Coverage {
+        let covered = e.silhouette.render(&e.camera, others);
+        let Some(open) = e.mask.without(&covered) else { return Coverage { covered, unexplained: Vec::new() } };
         let unexplained = groups(&open, |c, r| c >= 0 && r >= 0 && open.get(c as u32, r as u32))
             .into_iter()
             .filter(|g| g.len() >= MIN_SPOT_GAIN)
@@ -312,15 +298,15 @@ mod tests {
     #[test]
     fn a_hidden_brick_goes_where_its_visible_end_is() {
         let (wall, truth, evidence) = wall_and_brick();
-        assert_eq!(evidence.disagreement(&[wall, truth]), 0);
+        assert_eq!(evidence.judge(&[wall, truth]).disagreement, 0);
         for start in [Vector3::new(0.45, 0.0, 0.015), Vector3::new(0.30, -0.2, 0.015)] {
             let guess = WorldBox::new(start, truth.half);
-            assert!(evidence.disagreement(&[wall, guess]) > 0);
+            assert!(evidence.judge(&[wall, guess]).disagreement > 0);
             let fit = evidence.best_spot(&[wall, guess], 1, true).expect("a better spot");
-            let placed = WorldBox::new(Vector3::new(fit.xy.x, fit.xy.y, 0.015), truth.half);
-            let left = evidence.disagreement(&[wall, placed]);
-            assert!(left <= 2, "from {start:?}: {left} cells still disagree at {:?}", fit.xy);
-            assert!((fit.xy.y - 0.07).abs() < 0.01, "from {start:?}: at {:?}", fit.xy);
+            let placed = WorldBox::new(Vector3::new(fit.x, fit.y, 0.015), truth.half);
+            let left = evidence.judge(&[wall, placed]).disagreement;
+            assert!(left <= 2, "from {start:?}: {left} cells still disagree at {:?}", fit);
+            assert!((fit.y - 0.07).abs() < 0.01, "from {start:?}: at {:?}", fit);
         }
     }
 }

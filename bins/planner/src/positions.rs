@@ -75,6 +75,11 @@ impl Placement {
         WorldBox::primitive(&ty.size, state.rotated(prim), self.centers[prim as usize])
     }
 
+    /// Every primitive's box, in primitive order.
+    pub fn world_boxes(&self, problem: &Problem, state: &State) -> Vec<WorldBox> {
+        (0..problem.n() as u8).map(|p| self.world_box(problem, state, p)).collect()
+    }
+
     /// The horizontal middle of what `support` names: the centre of one primitive, midway
     /// between a bridge's two; `None` for the table.
     pub fn middle_of(&self, support: Support) -> Option<Vector2<f64>> {
@@ -376,14 +381,10 @@ pub fn separations(problem: &Problem, settings: &Settings, state: &State, placem
     out
 }
 
-fn boxes(problem: &Problem, state: &State, placement: &Placement) -> Vec<WorldBox> {
-    (0..problem.n() as u8).map(|p| placement.world_box(problem, state, p)).collect()
-}
-
 /// Separating constraints for the pairs of placed primitives that interpenetrate.
 pub fn penetrations(problem: &Problem, state: &State, placement: &Placement) -> Vec<Separation> {
     let mut out = Vec::new();
-    let boxes = boxes(problem, state, placement);
+    let boxes = placement.world_boxes(problem, state);
     let n = problem.n();
     for i in 0..n {
         for j in i + 1..n {
@@ -442,7 +443,7 @@ pub fn finger_conflicts(
     placement: &Placement,
     order: &[usize],
 ) -> Vec<Separation> {
-    let boxes = boxes(problem, state, placement);
+    let boxes = placement.world_boxes(problem, state);
     let fingers = fingers(problem, settings, state, &boxes);
     let mut out = Vec::new();
     for (at, &s) in order.iter().enumerate() {
@@ -463,7 +464,7 @@ pub fn finger_conflicts(
 /// exists: the operators' order where it can be kept, any other step whose supports are
 /// built where it cannot (the operators fix what rests on what, not when it is placed).
 pub fn sequence(problem: &Problem, settings: &Settings, state: &State, placement: &Placement) -> Option<Vec<usize>> {
-    let boxes = boxes(problem, state, placement);
+    let boxes = placement.world_boxes(problem, state);
     let fingers = fingers(problem, settings, state, &boxes);
     let n = state.steps.len();
     let mut order = Vec::with_capacity(n);

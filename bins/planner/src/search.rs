@@ -29,13 +29,12 @@ use rand::{Rng, SeedableRng};
 
 use crate::evidence;
 use crate::polish;
-use crate::positions::{self, Goal, Placement, PlacementError, Rigour, place_as, place_towards};
+use crate::positions::{self, Goal, Placement, PlacementError, Rigour, place_towards};
 use crate::problem::Problem;
 use crate::reward::Matches;
 use crate::settings::{Search, Settings};
 use crate::stability::{self, Stability};
 use crate::strips::{Action, Item, Rules, State, Support, SupportKind};
-use copycell_geometry::WorldBox;
 
 const UCT_C: f64 = std::f64::consts::SQRT_2;
 
@@ -84,9 +83,7 @@ impl Candidate {
         let mut disagreement = 0;
         let mut contradictions = seen.contradictions;
         if let Some(mask) = &problem.mask {
-            let boxes: Vec<WorldBox> =
-                (0..problem.n() as u8).map(|k| placement.world_box(problem, &state, k)).collect();
-            let judged = mask.judge(&boxes);
+            let judged = mask.judge(&placement.world_boxes(problem, &state));
             disagreement = judged.disagreement;
             contradictions += judged.patches;
             untidiness += p.foreground_cost_m2 * disagreement as f64;
@@ -602,7 +599,17 @@ impl<'a> Run<'a> {
 
     /// Positions for a complete build, in the build order they need, and what they match.
     fn positioned(&mut self, state: &State, rigour: Rigour) -> Result<(State, Placement, Matches), PlacementError> {
-        let placement = place_as(self.problem, self.settings, state, rigour)?;
+        self.positioned_towards(state, &positions::goals(self.problem, self.settings, state), rigour)
+    }
+
+    /// [`Run::positioned`] with the objective pulling towards `goals`.
+    fn positioned_towards(
+        &mut self,
+        state: &State,
+        goals: &[Goal],
+        rigour: Rigour,
+    ) -> Result<(State, Placement, Matches), PlacementError> {
+        let placement = place_towards(self.problem, self.settings, state, goals, rigour)?;
         self.stats.solves += placement.solves as u64;
         let (state, placement) = in_build_order(self.problem, state, placement);
         let matches = Matches::of(self.problem, &state, &placement);
@@ -713,9 +720,6 @@ impl Run<'_> {
     ) -> Candidate {
         let (problem, settings) = (self.problem, self.settings);
         let Some(mask) = &problem.mask else { return current };
-        let boxes = |c: &Candidate| -> Vec<WorldBox> {
-            (0..problem.n() as u8).map(|p| c.placement.world_box(problem, &c.state, p)).collect()
-        };
         let mut goals = positions::goals(problem, settings, &current.state);
         let inferred: Vec<u8> = current.state.steps.iter().filter(|a| a.target.is_none()).map(|a| a.prim).collect();
         for p in inferred {
@@ -726,15 +730,12 @@ impl Run<'_> {
             let free = anywhere
                 && state.steps.iter().any(|a| a.prim == p && a.support == Support::Table)
                 && state.steps.iter().all(|a| a.support.supports().all(|b| b != p));
-            let Some(fit) = mask.best_spot(&boxes(&current), p as usize, free) else { continue };
-
+            let boxes = current.placement.world_boxes(problem, state);
+            let Some(xy) = mask.best_spot(&boxes, p as usize, free) else { continue };
             let mut trial = goals.clone();
-            trial[p as usize] = Goal { weight: 1.0, xy: fit.xy };
+            trial[p as usize] = Goal { weight: 1.0, xy };
             for rigour in [Rigour::Paper, Rigour::LoadPaths] {
-                let Ok(placement) = place_towards(problem, settings, state, &trial, rigour) else { continue };
-                self.stats.solves += placement.solves as u64;
-                let (built, placement) = in_build_order(problem, state, placement);
-                let matches = Matches::of(problem, &built, &placement);
+                let Ok((built, placement, matches)) = self.positioned_towards(state, &trial, rigour) else { continue };
                 if matches.count() < current.matches.count() {
                     continue;
                 }
@@ -787,10 +788,7 @@ impl Run<'_> {
 /// `candidate` with its inferred primitives fitted to the scene's foreground mask, as the
 /// search fits its best ([`Run::fit`]).
 pub fn fitted(problem: &Problem, settings: &Settings, candidate: Candidate) -> Candidate {
-    let mut run = Run::new(problem, settings, settings.planner.seed);
-    run.best = Some(candidate);
-    run.fit(Instant::now(), &mut || false);
-    run.best.unwrap_or_else(|| unreachable!("the fit keeps a best"))
+    Run::new(problem, settings, settings.planner.seed).fit_candidate(candidate, true, true, &mut || false)
 }
 
 /// One random rollout from the empty build, as the search's rollouts make them.

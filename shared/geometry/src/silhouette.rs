@@ -64,14 +64,13 @@ impl CellRect {
 impl Silhouette {
     /// The rays of `mask`'s grid (cells of `mask.cell_px`) for `camera`.
     pub fn new(camera: &Camera, mask: &Foreground) -> Silhouette {
+        // Every ray leaves the camera's centre.
+        let origin = Point3::from(camera.t_world_camera.translation.vector);
         let mut inverse = Vec::with_capacity(mask.len());
-        let mut origin = Point3::origin();
         for row in 0..mask.rows {
             for col in 0..mask.cols {
                 let (u, v) = mask.cell_center(col, row);
-                let (o, dir) = pixel_ray(camera, u, v);
-                origin = o;
-                inverse.push(dir.map(|d| 1.0 / d));
+                inverse.push(pixel_ray(camera, u, v).1.map(|d| 1.0 / d));
             }
         }
         let mut blank = mask.clone();
