@@ -699,22 +699,20 @@ impl Run<'_> {
             }
             stop.is_some()
         };
-        let fitted = self.fit_candidate(best, true, true, &mut poll);
+        let fitted = self.fit_candidate(best, true, &mut poll);
         self.best = Some(fitted);
         stop
     }
 
     /// `current` with each inferred primitive, in build order, pulled to where it best
-    /// agrees with the mask ([`MaskEvidence::best_spot`], anywhere when `anywhere` and it
-    /// neither carries nor rests on anything, else near where it stands) as hard as a
-    /// detection pulls; a move is kept only if the silhouette then agrees better, the plan
-    /// matches as many detections, contradicts the image no more and (if `checked`) stands.
-    /// `interrupted` is polled before each primitive; it stops the fit, keeping what was
-    /// fitted.
+    /// agrees with the mask ([`MaskEvidence::best_spot`]: anywhere when it neither carries
+    /// nor rests on anything, else near where it stands) as hard as a detection pulls; a
+    /// move is kept only if the silhouette then agrees better, the plan matches as many
+    /// detections, contradicts the image no more and (if `checked`) stands. `interrupted` is
+    /// polled before each primitive; it stops the fit, keeping what was fitted.
     fn fit_candidate(
         &mut self,
         mut current: Candidate,
-        anywhere: bool,
         checked: bool,
         interrupted: &mut dyn FnMut() -> bool,
     ) -> Candidate {
@@ -727,8 +725,7 @@ impl Run<'_> {
                 break;
             }
             let state = &current.state;
-            let free = anywhere
-                && state.steps.iter().any(|a| a.prim == p && a.support == Support::Table)
+            let free = state.steps.iter().any(|a| a.prim == p && a.support == Support::Table)
                 && state.steps.iter().all(|a| a.support.supports().all(|b| b != p));
             let boxes = current.placement.world_boxes(problem, state);
             let Some(xy) = mask.best_spot(&boxes, p as usize, free) else { continue };
@@ -764,9 +761,10 @@ impl Run<'_> {
         }
     }
 
-    /// Places, fits to the mask ([`Run::fit_candidate`], each primitive near where it
-    /// stands) and scores one neighbour of the polish, and keeps it if it beats the best and
-    /// stands; failing that, the neighbour unfitted, if it does.
+    /// Places, fits to the mask ([`Run::fit_candidate`]) and scores one neighbour of the
+    /// polish, and keeps it if it beats the best and stands; failing that, the neighbour
+    /// unfitted, if it does. A neighbour often frees a hidden primitive (a support it no
+    /// longer needs), which the fit then puts where the mask shows one.
     fn judge_fitted(&mut self, state: &State) {
         let Ok((built, placement, matches)) = self.positioned(state, Rigour::Paper) else { return };
         if self.best.as_ref().is_some_and(|b| matches.count() < b.matches.count()) {
@@ -775,7 +773,7 @@ impl Run<'_> {
         let off_centre = OffCentre::of(&built, &placement);
         self.stats.visibility_checks += 1;
         let candidate = Candidate::judged(self.problem, self.settings, built, placement, matches, off_centre);
-        let fitted = self.fit_candidate(candidate.clone(), false, false, &mut || false);
+        let fitted = self.fit_candidate(candidate.clone(), false, &mut || false);
         for c in [fitted, candidate] {
             if self.beats(&c) && self.stability(&c.state, &c.placement) == Stability::Stands {
                 self.keep(c);
@@ -788,7 +786,7 @@ impl Run<'_> {
 /// `candidate` with its inferred primitives fitted to the scene's foreground mask, as the
 /// search fits its best ([`Run::fit`]).
 pub fn fitted(problem: &Problem, settings: &Settings, candidate: Candidate) -> Candidate {
-    Run::new(problem, settings, settings.planner.seed).fit_candidate(candidate, true, true, &mut || false)
+    Run::new(problem, settings, settings.planner.seed).fit_candidate(candidate, true, &mut || false)
 }
 
 /// One random rollout from the empty build, as the search's rollouts make them.

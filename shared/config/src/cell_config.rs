@@ -567,7 +567,7 @@ impl Default for PlannerSection {
             polish_moves: 200,
             inferred_seen_cost_m2: 1e-3,
             use_foreground_mask: true,
-            foreground_cost_m2: 1e-5,
+            foreground_cost_m2: 5e-5,
         }
     }
 }
