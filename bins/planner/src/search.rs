@@ -112,6 +112,16 @@ pub fn untidiness(off_centre: &OffCentre, matches: &Matches) -> f64 {
     off_centre.squared_sum + matches.residual_m2
 }
 
+/// Whether candidate `c` ranks above `b`: it matches more detections, or as many with fewer
+/// contradictions, or as many with as few and is tidier.
+fn ranks_above(c: &Candidate, b: &Candidate) -> bool {
+    let (count, best) = (c.matches.count(), b.matches.count());
+    count > best
+        || (count == best
+            && (c.contradictions < b.contradictions
+                || (c.contradictions == b.contradictions && tidier(c.untidiness, b.untidiness))))
+}
+
 /// Whether untidiness `a` is below `b` beyond [`UNTIDY_TIE_M2`].
 fn tidier(a: f64, b: f64) -> bool {
     a < b - UNTIDY_TIE_M2
@@ -199,7 +209,7 @@ pub fn search(problem: &Problem, settings: &Settings, cancel: &mut dyn FnMut() -
     };
     let stop = match stop {
         StopReason::Cancelled | StopReason::TimeLimit => stop,
-        _ => run.polish(started, cancel).or_else(|| run.fit(started, cancel)).unwrap_or(stop),
+        _ => run.polish_both(started, cancel).or_else(|| run.fit(started, cancel)).unwrap_or(stop),
     };
     Outcome { best: run.best, stats: run.stats, stop, elapsed_ms: started.elapsed().as_secs_f64() * 1e3 }
 }
@@ -240,6 +250,8 @@ struct Run<'a> {
     success_at: Option<u64>,
     /// How many candidates have become the best.
     kept: u64,
+    /// The best before the present one.
+    runner_up: Option<Candidate>,
     /// The structures the exact check found standing.
     standing: stability::Standing,
     stats: Stats,
@@ -259,6 +271,7 @@ impl<'a> Run<'a> {
             best_at: 0,
             success_at: None,
             kept: 0,
+            runner_up: None,
             standing: stability::Standing::new(p.friction, p.stability_margin_m, p.check_prefixes),
             stats: Stats::default(),
             scratch: Scratch::default(),
@@ -585,16 +598,9 @@ impl<'a> Run<'a> {
         Some(Candidate::judged(self.problem, self.settings, state, placement, matches, off_centre))
     }
 
-    /// Whether a candidate beats the best so far: it matches more detections, or as many with
-    /// fewer contradictions, or as many with as few and is tidier.
+    /// Whether a candidate beats the best so far ([`ranks_above`]).
     fn beats(&self, c: &Candidate) -> bool {
-        self.best.as_ref().is_none_or(|b| {
-            let (count, best) = (c.matches.count(), b.matches.count());
-            count > best
-                || (count == best
-                    && (c.contradictions < b.contradictions
-                        || (c.contradictions == b.contradictions && tidier(c.untidiness, b.untidiness))))
-        })
+        self.best.as_ref().is_none_or(|b| ranks_above(c, b))
     }
 
     /// Positions for a complete build, in the build order they need, and what they match.
@@ -635,17 +641,37 @@ impl<'a> Run<'a> {
         {
             self.success_at = Some(self.stats.rollouts);
         }
-        self.best = Some(candidate);
+        self.runner_up = self.best.replace(candidate);
         self.best_at = self.stats.rollouts;
         self.kept += 1;
     }
 
+    /// Polishes the best build ([`Run::polish`]) and, with `polish_runner_up`, the search's
+    /// runner-up as well, keeping the better of the two (the best's on a tie). Two starts
+    /// reach more: the runner-up is often another structure, one move from builds that the
+    /// best's neighbours are not.
+    fn polish_both(&mut self, started: Instant, cancel: &mut dyn FnMut() -> bool) -> Option<StopReason> {
+        let runner_up = self.runner_up.take().filter(|_| self.settings.planner.polish_runner_up);
+        if let Some(stop) = self.polish(started, cancel) {
+            return Some(stop);
+        }
+        let runner_up = runner_up?;
+        let polished = self.best.replace(runner_up);
+        let stop = self.polish(started, cancel);
+        if let Some(polished) = polished
+            && self.best.as_ref().is_none_or(|b| !ranks_above(b, &polished))
+        {
+            self.best = Some(polished);
+        }
+        stop
+    }
+
     /// Climbs from the best build by local moves ([`crate::polish`]): places every neighbour
     /// of it, keeps the best of those that beat it (and stand), and goes on from there, until
-    /// none does or `polish_moves` builds were placed. Like the search, it stops when the
+    /// none does or `polish_moves` more builds were placed. Like the search, it stops when the
     /// caller cancels or the time limit passes (and says so), keeping the best so far.
     fn polish(&mut self, started: Instant, cancel: &mut dyn FnMut() -> bool) -> Option<StopReason> {
-        let budget = self.settings.planner.polish_moves;
+        let budget = self.stats.polish_moves + self.settings.planner.polish_moves;
         while let Some(best) = &self.best {
             let state = best.state.clone();
             let moves = polish::moves(self.problem, &state, &best.placement);

@@ -521,8 +521,12 @@ pub struct PlannerSection {
     /// Once the search stops, at most this many neighbouring builds placed to polish the
     /// best: an inferred primitive turned, two of different types swapped, or a primitive
     /// resting on other supports, keeping a neighbour that explains the image better, or as
-    /// well and is tidier (0: off).
+    /// well and is tidier (0: off). The limit holds for each plan polished.
     pub polish_moves: u64,
+    /// Polish the search's runner-up too (the best plan before its last), and keep the better
+    /// of the two polished plans: the runner-up is often another structure, whose neighbours
+    /// the best's do not reach.
+    pub polish_runner_up: bool,
     /// Of plans that match as many detections with as few contradictions, the tidier wins:
     /// its stacked primitives nearer the middle of their supports and its matched ones
     /// nearer their detections (summed squares, m²), plus this much for each whole inferred
@@ -565,6 +569,7 @@ impl Default for PlannerSection {
             evidence_patience_rollouts: 300,
             refine_rollouts: 0,
             polish_moves: 200,
+            polish_runner_up: true,
             inferred_seen_cost_m2: 1e-3,
             use_foreground_mask: true,
             foreground_cost_m2: 5e-5,
