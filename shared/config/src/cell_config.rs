@@ -566,7 +566,7 @@ impl Default for PlannerSection {
             inferred_visible_max: 0.5,
             detected_visible_min: 0.2,
             contradiction_penalty: 0.5,
-            evidence_patience_rollouts: 300,
+            evidence_patience_rollouts: 600,
             refine_rollouts: 0,
             polish_moves: 200,
             polish_runner_up: true,
