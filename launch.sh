@@ -49,4 +49,5 @@ fi
 echo "[launch] building the release binaries (a no-op when up to date)…"
 cargo build --release --workspace --quiet
 
-exec target/release/copycell up --config "$config" --scene "$scene" "${args[@]}"
+# Cargo puts the binaries under CARGO_TARGET_DIR when it is set (relative to this folder).
+exec "${CARGO_TARGET_DIR:-target}/release/copycell" up --config "$config" --scene "$scene" "${args[@]}"
