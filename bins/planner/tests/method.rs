@@ -578,6 +578,28 @@ fn the_polish_turns_and_swaps_hidden_primitives_into_a_tidier_copy_that_explains
 }
 
 #[test]
+fn polishing_the_runner_up_too_reaches_a_copy_the_best_alone_does_not() {
+    use copycell_planner::fidelity::{TOLERANCE_M, fidelity};
+    // gen-7's search ends on a build none of whose neighbours beats it; the build it had
+    // before is another structure, and polished it becomes the better plan, which recovers
+    // all five hidden primitives (three without). Each start has a polish budget of its own.
+    let g = suite::generated(7);
+    let both = Settings::default();
+    let best_only = both.with(|p| p.polish_runner_up = false);
+    let (with, w) = solve(&g.synth.scene, &both, &mut || false).unwrap();
+    let (without, wo) = solve(&g.synth.scene, &best_only, &mut || false).unwrap();
+    assert_eq!(w.stats.rollouts, wo.stats.rollouts, "the search is the same");
+    assert!(w.stats.polish_moves > wo.stats.polish_moves, "{:?} vs {:?}", w.stats, wo.stats);
+    assert!(w.stats.polish_moves <= 2 * both.planner.polish_moves);
+    let (wb, wob) = (w.best.unwrap(), wo.best.unwrap());
+    assert!(wb.matches.count() >= wob.matches.count() && wb.contradictions <= wob.contradictions);
+    assert_ne!(wb.state.steps, wob.state.steps, "another build");
+    let recovered = |plan| fidelity(&g.synth, plan, TOLERANCE_M).hidden_recovered;
+    assert!(recovered(&with) > recovered(&without), "{} vs {}", recovered(&with), recovered(&without));
+    verify(&g.synth.scene, &with, &both).unwrap();
+}
+
+#[test]
 fn a_cancel_during_the_polish_stops_it_and_keeps_the_best_so_far() {
     use copycell_planner::search::StopReason;
     // gen-4's polish places over a hundred builds, polling the caller before each, as the
