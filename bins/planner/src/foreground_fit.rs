@@ -197,11 +197,13 @@ impl Coverage {
     /// not counts +1 on the table, −1 on the structure.
     fn cost(&self, e: &MaskEvidence, b: &WorldBox) -> isize {
         let mut c = 0;
-        for (col, row) in e.silhouette.rect_of(&e.camera, b).cells() {
-            if !self.covered.get(col, row) && e.silhouette.hits(col, row, b) {
-                c += if e.mask.get(col, row) { -1 } else { 1 };
+        e.silhouette.runs(&e.camera, b, |row, first, last| {
+            for col in first..=last {
+                if !self.covered.get(col, row) {
+                    c += if e.mask.get(col, row) { -1 } else { 1 };
+                }
             }
-        }
+        });
         c
     }
 

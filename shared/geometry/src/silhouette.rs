@@ -4,7 +4,9 @@
 //! One ray per cell, through its centre pixel, from the camera's centre. A planner compares
 //! thousands of candidates, so the rays are made once per camera and each is tested against
 //! the boxes by the slab method (the boxes are axis-aligned), only against the boxes whose
-//! projection covers its cell. `tests` checks it against parry3d's ray cast.
+//! projection covers its cell. A box in front of the camera projects to a convex polygon, so
+//! the cells it covers in a row are one run: only the cells before and after each run are
+//! tested ([`Silhouette::runs`]). `tests` checks it against parry3d's ray cast.
 
 use copycell_model::{Camera, Foreground};
 use nalgebra::{Point3, Vector3};
@@ -81,7 +83,12 @@ impl Silhouette {
     /// The cells whose centre may fall in `b`'s projection (a cell's worth wider each way);
     /// the whole grid when a corner lies behind the camera.
     pub fn rect_of(&self, camera: &Camera, b: &WorldBox) -> CellRect {
-        let Some((u0, v0, u1, v1)) = projected_rect(camera, b) else {
+        self.rect_around(projected_rect(camera, b))
+    }
+
+    /// [`Silhouette::rect_of`] for a box projected to `projected` (`None`: not wholly in front).
+    fn rect_around(&self, projected: Option<(f64, f64, f64, f64)>) -> CellRect {
+        let Some((u0, v0, u1, v1)) = projected else {
             return CellRect { cols: (0, self.cols), rows: (0, self.rows) };
         };
         let c = f64::from(self.cell_px);
@@ -106,15 +113,38 @@ impl Silhouette {
         near <= far
     }
 
+    /// The cells whose rays meet `b`, as runs `(row, first col, last col)`, row by row. A
+    /// box wholly in front of the camera projects to a convex polygon, and the cell centres of
+    /// one row lie on a line, so its hits in a row are one run: found from both ends, the
+    /// cells inside it are not tested. A box partly behind the camera is tested cell by cell
+    /// (runs of one cell).
+    pub fn runs(&self, camera: &Camera, b: &WorldBox, mut run: impl FnMut(u32, u32, u32)) {
+        let projected = projected_rect(camera, b);
+        let rect = self.rect_around(projected);
+        if projected.is_none() {
+            for (col, row) in rect.cells() {
+                if self.hits(col, row, b) {
+                    run(row, col, col);
+                }
+            }
+            return;
+        }
+        for row in rect.rows.0..rect.rows.1 {
+            let Some(first) = (rect.cols.0..rect.cols.1).find(|&c| self.hits(c, row, b)) else { continue };
+            let last = (first + 1..rect.cols.1).rev().find(|&c| self.hits(c, row, b)).unwrap_or(first);
+            run(row, first, last);
+        }
+    }
+
     /// The mask the boxes would cast: a cell is foreground when its ray meets any of them.
     pub fn render(&self, camera: &Camera, boxes: &[WorldBox]) -> Foreground {
         let mut mask = self.blank.clone();
         for b in boxes {
-            for (col, row) in self.rect_of(camera, b).cells() {
-                if !mask.get(col, row) && self.hits(col, row, b) {
+            self.runs(camera, b, |row, first, last| {
+                for col in first..=last {
                     mask.set(col, row, true);
                 }
-            }
+            });
         }
         mask
     }
@@ -165,5 +195,39 @@ mod tests {
             }
         }
         assert!(by_parry > 300, "the boxes cover {by_parry} cells");
+    }
+
+    /// The runs hold exactly the cells whose rays meet the box, tested one by one, for boxes
+    /// of many sizes and places, some partly out of the image.
+    #[test]
+    fn each_row_of_a_box_silhouette_is_one_run() {
+        let cam = camera();
+        let mask = Foreground::for_camera(&cam, 4).unwrap();
+        let s = Silhouette::new(&cam, &mask);
+        let mut seed = 7u64;
+        let mut next = || {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let mut cells = 0;
+        for _ in 0..300 {
+            let center = Vector3::new(0.2 + 0.6 * next(), -0.4 + 0.8 * next(), 0.2 * next());
+            let half = Vector3::new(0.005 + 0.08 * next(), 0.005 + 0.08 * next(), 0.005 + 0.05 * next());
+            let b = WorldBox::new(center, half);
+            let mut from_runs = vec![false; mask.len()];
+            s.runs(&cam, &b, |row, first, last| {
+                for col in first..=last {
+                    from_runs[(row * mask.cols + col) as usize] = true;
+                }
+            });
+            for row in 0..mask.rows {
+                for col in 0..mask.cols {
+                    let hit = s.hits(col, row, &b);
+                    cells += usize::from(hit);
+                    assert_eq!(from_runs[(row * mask.cols + col) as usize], hit, "{b:?} at ({col}, {row})");
+                }
+            }
+        }
+        assert!(cells > 10_000, "the boxes cover {cells} cells");
     }
 }
