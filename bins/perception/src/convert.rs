@@ -73,7 +73,8 @@ fn scene_error(e: InputError, files: &SceneFiles) -> FileError {
 
 /// The files of a scene folder: `target.csv` (or `target.json`), `layout.csv` (or
 /// `layout.json`), and optionally `target-camera.json` and `layout-camera.json`, else the
-/// configured cameras, and `target-mask.pgm`, the target image's foreground mask. Returns `None` when the folder holds a `scene.json` instead.
+/// configured cameras, and `target-mask.pgm`, the target image's foreground mask. Returns
+/// `None` when the folder holds a `scene.json` instead.
 pub fn scene_folder_files(
     dir: &Path,
     default_target_camera: &Path,

@@ -18,14 +18,31 @@ fn start(cell: &mut TestCell) -> u32 {
     cell.spawn(cmd)
 }
 
-fn demo_scene() -> String {
-    let out = std::process::Command::new(cell_harness::binary("perception"))
+/// `perception convert` with the repository's library and `args`, run in the repository.
+fn convert<I, S>(args: I) -> std::process::Output
+where
+    I: IntoIterator<Item = S>,
+    S: AsRef<std::ffi::OsStr>,
+{
+    std::process::Command::new(cell_harness::binary("perception"))
         .current_dir(cell_harness::repo())
-        .args(["convert", "--library", "config/objects.toml", "--target", "config/demo/target.csv"])
-        .args(["--target-camera", "config/demo/target-camera.json", "--layout", "config/demo/layout.csv"])
-        .args(["--layout-camera", "config/demo/layout-camera.json"])
+        .args(["convert", "--library", "config/objects.toml"])
+        .args(args)
         .output()
-        .unwrap();
+        .unwrap()
+}
+
+fn demo_scene() -> String {
+    let out = convert([
+        "--target",
+        "config/demo/target.csv",
+        "--target-camera",
+        "config/demo/target-camera.json",
+        "--layout",
+        "config/demo/layout.csv",
+        "--layout-camera",
+        "config/demo/layout-camera.json",
+    ]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     String::from_utf8(out.stdout).unwrap()
 }
@@ -122,20 +139,16 @@ fn convert_exits_2_on_bad_input_and_names_the_file() {
     for (name, text, why) in cases {
         let path = dir.join(name);
         std::fs::write(&path, text).unwrap();
-        let out = std::process::Command::new(cell_harness::binary("perception"))
-            .arg("convert")
-            .arg("--library")
-            .arg(repo.join("config/objects.toml"))
-            .arg("--target")
-            .arg(&path)
-            .arg("--target-camera")
-            .arg(repo.join("config/demo/target-camera.json"))
-            .arg("--layout")
-            .arg(&layout)
-            .arg("--layout-camera")
-            .arg(repo.join("config/demo/layout-camera.json"))
-            .output()
-            .unwrap();
+        let out = convert([
+            "--target".as_ref(),
+            path.as_os_str(),
+            "--target-camera".as_ref(),
+            "config/demo/target-camera.json".as_ref(),
+            "--layout".as_ref(),
+            layout.as_os_str(),
+            "--layout-camera".as_ref(),
+            "config/demo/layout-camera.json".as_ref(),
+        ]);
         let err = String::from_utf8_lossy(&out.stderr);
         assert_eq!(out.status.code(), Some(2), "{name}: {err}");
         assert!(err.contains(name) && err.contains(why), "{name}: {err}");
@@ -144,18 +157,14 @@ fn convert_exits_2_on_bad_input_and_names_the_file() {
     let dup = dir.join("layout.json");
     std::fs::write(&dup, r#"[{"id": "a", "type": "cube-40", "pose": {"position": [0.4, -0.3, 0.02], "quat_xyzw": [0, 0, 0, 1]}},
                            {"id": "a", "type": "cube-40", "pose": {"position": [0.5, -0.3, 0.02], "quat_xyzw": [0, 0, 0, 1]}}]"#).unwrap();
-    let out = std::process::Command::new(cell_harness::binary("perception"))
-        .arg("convert")
-        .arg("--library")
-        .arg(repo.join("config/objects.toml"))
-        .arg("--target")
-        .arg(repo.join("config/demo/target.csv"))
-        .arg("--target-camera")
-        .arg(repo.join("config/demo/target-camera.json"))
-        .arg("--layout")
-        .arg(&dup)
-        .output()
-        .unwrap();
+    let out = convert([
+        "--target".as_ref(),
+        "config/demo/target.csv".as_ref(),
+        "--target-camera".as_ref(),
+        "config/demo/target-camera.json".as_ref(),
+        "--layout".as_ref(),
+        dup.as_os_str(),
+    ]);
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{err}");
     assert!(err.contains("layout.json") && err.contains("`a` is used twice"), "{err}");
@@ -184,19 +193,10 @@ fn a_scene_folder_with_a_foreground_mask_carries_it_and_a_bad_mask_exits_2() {
         }
         bytes
     };
-    let convert = || {
-        std::process::Command::new(cell_harness::binary("perception"))
-            .args(["convert", "--library"])
-            .arg(repo.join("config/objects.toml"))
-            .arg("--scene")
-            .arg(&dir)
-            .arg("--config")
-            .arg(repo.join("config/cell.toml"))
-            .output()
-            .unwrap()
-    };
+    let convert_folder =
+        || convert(["--scene".as_ref(), dir.as_os_str(), "--config".as_ref(), "config/cell.toml".as_ref()]);
     std::fs::write(dir.join("target-mask.pgm"), pgm(camera.width, camera.height)).unwrap();
-    let out = convert();
+    let out = convert_folder();
     assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
     let scene = Scene::from_json_str(&String::from_utf8_lossy(&out.stdout)).unwrap();
     let mask = scene.foreground.expect("the scene carries the mask");
@@ -205,7 +205,7 @@ fn a_scene_folder_with_a_foreground_mask_carries_it_and_a_bad_mask_exits_2() {
     assert!(mask.get(25, 13) && mask.get(74, 37) && !mask.get(24, 13) && !mask.get(75, 37) && !mask.get(30, 12));
     // A mask of another size than the camera's image is refused, naming the file.
     std::fs::write(dir.join("target-mask.pgm"), pgm(camera.width / 2, camera.height)).unwrap();
-    let out = convert();
+    let out = convert_folder();
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{err}");
     assert!(err.contains("target-mask.pgm") && err.contains("width"), "{err}");

@@ -22,7 +22,7 @@
 //! Everything random comes from one generator seeded with `seed`, and nothing depends on the
 //! clock unless a time limit is set, so the same inputs give the same plan.
 
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 use rand::rngs::SmallRng;
 use rand::{Rng, SeedableRng};
@@ -680,11 +680,8 @@ impl<'a> Run<'a> {
                 if self.stats.polish_moves >= budget {
                     return None;
                 }
-                if cancel() {
-                    return Some(StopReason::Cancelled);
-                }
-                if self.settings.time_limit.is_some_and(|limit| started.elapsed() >= limit) {
-                    return Some(StopReason::TimeLimit);
+                if let Some(stop) = interruption(self.settings.time_limit, started, cancel) {
+                    return Some(stop);
                 }
                 let Some(next) = polish::apply(self.problem, &self.rules, &state, mv) else { continue };
                 self.stats.polish_moves += 1;
@@ -718,11 +715,7 @@ impl Run<'_> {
         let limit = self.settings.time_limit;
         let mut stop = None;
         let mut poll = || {
-            if cancel() {
-                stop = Some(StopReason::Cancelled);
-            } else if limit.is_some_and(|limit| started.elapsed() >= limit) {
-                stop = Some(StopReason::TimeLimit);
-            }
+            stop = interruption(limit, started, cancel);
             stop.is_some()
         };
         let fitted = self.fit_candidate(best, true, &mut poll);
@@ -806,6 +799,18 @@ impl Run<'_> {
                 return;
             }
         }
+    }
+}
+
+/// Why the work after the search (the polish, the fit) stops before its next step: the
+/// caller cancelled, or the time limit passed.
+fn interruption(limit: Option<Duration>, started: Instant, cancel: &mut dyn FnMut() -> bool) -> Option<StopReason> {
+    if cancel() {
+        Some(StopReason::Cancelled)
+    } else if limit.is_some_and(|limit| started.elapsed() >= limit) {
+        Some(StopReason::TimeLimit)
+    } else {
+        None
     }
 }
 

@@ -533,11 +533,13 @@ pub struct PlannerSection {
     /// primitive the camera would see (m² per unit of visible fraction; 0, or
     /// `inferred_visible_max` 1, leaves visibility out of the ranking).
     pub inferred_seen_cost_m2: f64,
-    /// Use the scene's foreground mask, when it has one: inferred primitives that neither
-    /// carry nor rest on a detection go first where they would explain the structure's cells
-    /// no detected primitive covers, and each inferred primitive of the final plan moves to
-    /// where the part of it the camera would see best matches the mask, the plan kept only
-    /// if it still stands, matches as many detections and contradicts the image no more.
+    /// Use the scene's foreground mask, when it has one: each plan's silhouette is judged
+    /// against it (a solid patch where they disagree contradicts the image); inferred
+    /// primitives that neither carry nor rest on a detection go first where they would
+    /// explain the structure's cells no detected primitive covers; and the polish's
+    /// neighbours and the final plan have each inferred primitive moved to where the part of
+    /// it the camera would see best matches the mask, a move kept only if the plan still
+    /// stands, matches as many detections and contradicts the image no more.
     pub use_foreground_mask: bool,
     /// With a foreground mask, each cell where a plan's silhouette and the mask disagree
     /// costs this much untidiness (m²): of plans that explain the detections equally well,
