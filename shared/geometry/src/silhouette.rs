@@ -115,8 +115,9 @@ impl Silhouette {
 
     /// The cells whose rays meet `b`, as runs `(row, first col, last col)`, row by row. A
     /// box wholly in front of the camera projects to a convex polygon, and the cell centres of
-    /// one row lie on a line, so its hits in a row are one run: found from both ends, the
-    /// cells inside it are not tested. A box partly behind the camera is tested cell by cell
+    /// one row lie on a line, so its hits in a row are one run, whose ends move little from
+    /// one row to the next: each row's ends are looked for from the row before's, and the
+    /// cells inside are not tested. A box partly behind the camera is tested cell by cell
     /// (runs of one cell).
     pub fn runs(&self, camera: &Camera, b: &WorldBox, mut run: impl FnMut(u32, u32, u32)) {
         let projected = projected_rect(camera, b);
@@ -129,10 +130,18 @@ impl Silhouette {
             }
             return;
         }
+        let (start, end) = rect.cols;
+        let mut before: Option<(u32, u32)> = None;
         for row in rect.rows.0..rect.rows.1 {
-            let Some(first) = (rect.cols.0..rect.cols.1).find(|&c| self.hits(c, row, b)) else { continue };
-            let last = (first + 1..rect.cols.1).rev().find(|&c| self.hits(c, row, b)).unwrap_or(first);
-            run(row, first, last);
+            let hit = |c: u32| self.hits(c, row, b);
+            let found = match before {
+                None => (start..end).find(|&c| hit(c)).map(|first| (first, (first + 1..end).rev().find(|&c| hit(c)))),
+                Some((f, l)) => run_from(f, l, start, end, &hit).map(|(first, last)| (first, Some(last))),
+            };
+            before = found.map(|(first, last)| (first, last.unwrap_or(first)));
+            if let Some((first, last)) = before {
+                run(row, first, last);
+            }
         }
     }
 
@@ -148,6 +157,36 @@ impl Silhouette {
         }
         mask
     }
+}
+
+/// The run of columns in `start..end` for which `hit` holds (one interval, or none), looked
+/// for from the run `first..=last` of the row before: a few tests at each end, unless the
+/// row has none.
+fn run_from(first: u32, last: u32, start: u32, end: u32, hit: &dyn Fn(u32) -> bool) -> Option<(u32, u32)> {
+    // One cell of the run: the row before's first, or the nearest hit right of it, or else
+    // the nearest left of it. The run is one interval: if `first` misses, it lies wholly on
+    // one side.
+    let inside = if hit(first) {
+        first
+    } else {
+        (first + 1..end).find(|&c| hit(c)).or_else(|| (start..first).rev().find(|&c| hit(c)))?
+    };
+    let mut lo = inside;
+    while lo > start && hit(lo - 1) {
+        lo -= 1;
+    }
+    // Its last: from the row before's, out while it hits, or in while it misses.
+    let mut hi = last.clamp(inside, end - 1);
+    if hit(hi) {
+        while hi + 1 < end && hit(hi + 1) {
+            hi += 1;
+        }
+    } else {
+        while hi > inside && !hit(hi) {
+            hi -= 1;
+        }
+    }
+    Some((lo, hi))
 }
 
 #[cfg(test)]
