@@ -16,6 +16,7 @@ use copycell_model::{Camera, Foreground};
 use nalgebra::{Vector2, Vector3};
 
 use crate::evidence::Spot;
+use crate::positions::PENETRATION_TOLERANCE;
 
 /// How far around its place an inferred primitive is tried (m): supports shift by a few
 /// centimetres under what they carry. One on the table that carries nothing may be anywhere
@@ -82,22 +83,45 @@ impl MaskEvidence {
         Judgement { disagreement: off.count(), patches }
     }
 
-    /// Where box `p` of `boxes`, moved horizontally, best agrees with the mask: tried within
-    /// [`LOCAL_REACH_M`] of where it stands, and, when `free` (nothing rests on it and it
-    /// rests on the table), anywhere its silhouette would cover cells nothing else explains.
-    /// `None` when no spot agrees better.
-    pub fn best_spot(&self, boxes: &[WorldBox], p: usize, free: bool) -> Option<Vector2<f64>> {
+    /// Where box `p` of `boxes`, moved horizontally, agrees with the mask better than where
+    /// it stands: up to `count` spots, best first, at least [`SPOT_SEPARATION_M`] apart. They
+    /// are tried within [`LOCAL_REACH_M`] of where it stands, and, when `free` (nothing rests
+    /// on it and it rests on the table), anywhere its silhouette would cover cells nothing
+    /// else explains.
+    ///
+    /// A spot where the box would cut into another box is none: the position QP would push
+    /// it out to whichever side is nearest, not where the mask shows it. Often several spots
+    /// agree as well (a sliver of a pillar behind an edge shows the same from anywhere along
+    /// the ray), and the QP reaches some and not others; of equally good spots the nearer to
+    /// where the box stands comes first.
+    pub fn best_spots(&self, boxes: &[WorldBox], p: usize, free: bool, count: usize) -> Vec<Vector2<f64>> {
         let others: Vec<WorldBox> = boxes.iter().enumerate().filter(|&(k, _)| k != p).map(|(_, b)| *b).collect();
+        let clear = |b: &WorldBox| others.iter().all(|o| !b.intersects(o, PENETRATION_TOLERANCE));
         let cover = Coverage::new(self, &others);
         let here = boxes[p];
         let start = cover.cost(self, &here);
-        let mut best = (start, here.center.xy());
         let reach = Vector2::repeat(LOCAL_REACH_M);
-        cover.search(self, &mut best, &here, (here.center.xy() - reach, here.center.xy() + reach));
+        let mut grid = Vec::new();
+        cover.grid(self, &here, (here.center.xy() - reach, here.center.xy() + reach), &clear, &mut grid);
         if let Some(region) = cover.reaching(self, &here).filter(|_| free) {
-            cover.search(self, &mut best, &here, region);
+            cover.grid(self, &here, region, &clear, &mut grid);
         }
-        (best.0 < start).then_some(best.1)
+        grid.retain(|g| g.0 < start);
+        let from_here = |xy: &Vector2<f64>| (xy - here.center.xy()).norm();
+        grid.sort_by(|a, b| a.0.cmp(&b.0).then(from_here(&a.1).total_cmp(&from_here(&b.1))));
+        let mut picked: Vec<(isize, Vector2<f64>)> = Vec::new();
+        for g in grid {
+            if picked.len() == count {
+                break;
+            }
+            if picked.iter().all(|q| (q.1 - g.1).norm() >= SPOT_SEPARATION_M) {
+                picked.push(g);
+            }
+        }
+        let mut refined: Vec<(isize, Vector2<f64>)> =
+            picked.into_iter().map(|spot| cover.refine(self, &here, spot, &clear)).collect();
+        refined.sort_by_key(|spot| spot.0);
+        refined.into_iter().map(|spot| spot.1).collect()
     }
 
     /// Where the primitives that neither carry nor rest on a detection show in the mask: for
@@ -140,6 +164,10 @@ impl MaskEvidence {
 /// structure are looked for in groups at least this large.
 pub const MIN_SPOT_GAIN: usize = 6;
 
+/// The spots [`MaskEvidence::best_spots`] offers for one box lie at least this far apart
+/// (m): three coarse steps, so that no two are the same spot refined.
+pub const SPOT_SEPARATION_M: f64 = 0.03;
+
 /// The groups of 8-connected cells `(col, row)` for which `member` holds, each grown by
 /// flood fill from a cell of `seeds` (a member outside `seeds` is reached only through them).
 fn groups(seeds: &Foreground, member: impl Fn(i64, i64) -> bool) -> Vec<Vec<(u32, u32)>> {
@@ -170,11 +198,18 @@ fn groups(seeds: &Foreground, member: impl Fn(i64, i64) -> bool) -> Vec<Vec<(u32
     out
 }
 
+/// `b` moved horizontally to `xy`, its height kept.
+fn moved_to(b: &WorldBox, xy: Vector2<f64>) -> WorldBox {
+    WorldBox::new(Vector3::new(xy.x, xy.y, b.center.z), b.half)
+}
+
 /// What a set of boxes covers of the mask: the ground to score one more box on.
 #[derive(Clone, Debug)]
 struct Coverage {
-    /// The cells the boxes cover.
-    covered: Foreground,
+    /// Per row, the cost ([`Coverage::cost`]) of the cells before each column: row `r`'s
+    /// cells `0..c` cost `before[r * (cols + 1) + c]`, so that a run costs two lookups.
+    before: Vec<isize>,
+    cols: usize,
     /// The cells of the structure they leave unexplained, in groups of at least
     /// [`MIN_SPOT_GAIN`] touching cells (a thinner sliver beside a detected box is its pose's
     /// error).
@@ -184,13 +219,27 @@ struct Coverage {
 impl Coverage {
     fn new(e: &MaskEvidence, others: &[WorldBox]) -> Coverage {
         let covered = e.silhouette.render(&e.camera, others);
-        let Some(open) = e.mask.without(&covered) else { return Coverage { covered, unexplained: Vec::new() } };
-        let unexplained = groups(&open, |c, r| c >= 0 && r >= 0 && open.get(c as u32, r as u32))
-            .into_iter()
-            .filter(|g| g.len() >= MIN_SPOT_GAIN)
-            .flatten()
-            .collect();
-        Coverage { covered, unexplained }
+        let cols = e.mask.cols as usize;
+        let mut before = Vec::with_capacity((cols + 1) * e.mask.rows as usize);
+        for row in 0..e.mask.rows {
+            let mut sum = 0;
+            before.push(sum);
+            for col in 0..e.mask.cols {
+                if !covered.get(col, row) {
+                    sum += if e.mask.get(col, row) { -1 } else { 1 };
+                }
+                before.push(sum);
+            }
+        }
+        let unexplained = match e.mask.without(&covered) {
+            None => Vec::new(),
+            Some(open) => groups(&open, |c, r| c >= 0 && r >= 0 && open.get(c as u32, r as u32))
+                .into_iter()
+                .filter(|g| g.len() >= MIN_SPOT_GAIN)
+                .flatten()
+                .collect(),
+        };
+        Coverage { before, cols, unexplained }
     }
 
     /// How much the box changes the disagreement: each cell it covers that the others do
@@ -198,18 +247,15 @@ impl Coverage {
     fn cost(&self, e: &MaskEvidence, b: &WorldBox) -> isize {
         let mut c = 0;
         e.silhouette.runs(&e.camera, b, |row, first, last| {
-            for col in first..=last {
-                if !self.covered.get(col, row) {
-                    c += if e.mask.get(col, row) { -1 } else { 1 };
-                }
-            }
+            let at = row as usize * (self.cols + 1);
+            c += self.before[at + last as usize + 1] - self.before[at + first as usize];
         });
         c
     }
 
     /// Keeps in `best` the cheapest of `b` moved (its height kept) anywhere in `region`
-    /// (lowest and highest x, y): on a grid [`COARSE_STEP_M`] apart, then finer around the
-    /// best of it.
+    /// (lowest and highest x, y): the first cheapest on a grid [`COARSE_STEP_M`] apart (in
+    /// order of x, then y), then the cheapest finer around it.
     fn search(
         &self,
         e: &MaskEvidence,
@@ -217,26 +263,61 @@ impl Coverage {
         b: &WorldBox,
         region: (Vector2<f64>, Vector2<f64>),
     ) {
-        let try_at = |xy: Vector2<f64>, best: &mut (isize, Vector2<f64>)| {
-            let c = self.cost(e, &WorldBox::new(Vector3::new(xy.x, xy.y, b.center.z), b.half));
-            if c < best.0 {
-                *best = (c, xy);
-            }
-        };
+        let mut grid = Vec::new();
+        self.grid(e, b, region, &|_| true, &mut grid);
+        if let Some(&coarse) = grid.iter().filter(|g| g.0 < best.0).min_by_key(|g| g.0) {
+            *best = self.refine(e, b, coarse, &|_| true);
+        }
+    }
+
+    /// The cost of `b` moved (its height kept) to each point of a grid [`COARSE_STEP_M`]
+    /// apart over `region` (lowest and highest x, y) where `allowed` holds, appended to `out`
+    /// in order of x, then y.
+    fn grid(
+        &self,
+        e: &MaskEvidence,
+        b: &WorldBox,
+        region: (Vector2<f64>, Vector2<f64>),
+        allowed: &dyn Fn(&WorldBox) -> bool,
+        out: &mut Vec<(isize, Vector2<f64>)>,
+    ) {
         let (lo, hi) = region;
         let n = ((hi - lo) / COARSE_STEP_M).map(|v| (v.ceil().max(0.0) as i32).min(MAX_COARSE_STEPS));
         for i in 0..=n.x {
             for j in 0..=n.y {
-                try_at(lo + Vector2::new(i as f64, j as f64) * COARSE_STEP_M, best);
+                let xy = lo + Vector2::new(i as f64, j as f64) * COARSE_STEP_M;
+                let moved = moved_to(b, xy);
+                if allowed(&moved) {
+                    out.push((self.cost(e, &moved), xy));
+                }
             }
         }
-        let around = best.1;
+    }
+
+    /// `spot` (a cost and where `b` has it) or the cheapest of `b` moved to a point of a grid
+    /// [`FINE_STEP_M`] apart around it, one coarse step each way, where `allowed` holds.
+    fn refine(
+        &self,
+        e: &MaskEvidence,
+        b: &WorldBox,
+        spot: (isize, Vector2<f64>),
+        allowed: &dyn Fn(&WorldBox) -> bool,
+    ) -> (isize, Vector2<f64>) {
+        let mut best = spot;
         let k = (COARSE_STEP_M / FINE_STEP_M).round() as i32;
         for i in -k..=k {
             for j in -k..=k {
-                try_at(around + Vector2::new(i as f64, j as f64) * FINE_STEP_M, best);
+                let xy = spot.1 + Vector2::new(i as f64, j as f64) * FINE_STEP_M;
+                let moved = moved_to(b, xy);
+                if allowed(&moved) {
+                    let c = self.cost(e, &moved);
+                    if c < best.0 {
+                        best = (c, xy);
+                    }
+                }
             }
         }
+        best
     }
 
     /// The table region from which `b` (at its height) could cover an unexplained cell of
@@ -304,7 +385,7 @@ mod tests {
         for start in [Vector3::new(0.45, 0.0, 0.015), Vector3::new(0.30, -0.2, 0.015)] {
             let guess = WorldBox::new(start, truth.half);
             assert!(evidence.judge(&[wall, guess]).disagreement > 0);
-            let fit = evidence.best_spot(&[wall, guess], 1, true).expect("a better spot");
+            let fit = evidence.best_spots(&[wall, guess], 1, true, 1)[0];
             let placed = WorldBox::new(Vector3::new(fit.x, fit.y, 0.015), truth.half);
             let left = evidence.judge(&[wall, placed]).disagreement;
             assert!(left <= 2, "from {start:?}: {left} cells still disagree at {:?}", fit);

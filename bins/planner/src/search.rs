@@ -41,6 +41,10 @@ const UCT_C: f64 = std::f64::consts::SQRT_2;
 /// Hidden supports within this of the best fit to a wanted top are equally good (m).
 const NEAR_MISS_M: f64 = 0.002;
 
+/// How many spots the fit tries for each inferred primitive, best first, until the QP takes
+/// it to one that agrees with the mask better ([`Run::fit_candidate`]).
+const FIT_SPOTS: usize = 3;
+
 /// Builds whose untidiness ([`untidiness`]) differs by less than this are equally tidy (m²):
 /// half a centimetre squared, far above what the solvers' tolerances move an inferred
 /// primitive, so that every solver ranks builds alike.
@@ -724,11 +728,16 @@ impl Run<'_> {
     }
 
     /// `current` with each inferred primitive, in build order, pulled to where it best
-    /// agrees with the mask ([`MaskEvidence::best_spot`]: anywhere when it neither carries
+    /// agrees with the mask ([`MaskEvidence::best_spots`]: anywhere when it neither carries
     /// nor rests on anything, else near where it stands) as hard as a detection pulls; a
     /// move is kept only if the silhouette then agrees better, the plan matches as many
-    /// detections, contradicts the image no more and (if `checked`) stands. `interrupted` is
-    /// polled before each primitive; it stops the fit, keeping what was fitted.
+    /// detections, contradicts the image no more and (if `checked`) stands. Up to
+    /// [`FIT_SPOTS`] spots are tried for each primitive, best first, until one is kept: the
+    /// QP cannot take a primitive everywhere (what stands between may push it aside).
+    /// `interrupted` is polled before each primitive; it stops the fit, keeping what was
+    /// fitted.
+    ///
+    /// [`MaskEvidence::best_spots`]: crate::foreground_fit::MaskEvidence::best_spots
     fn fit_candidate(
         &mut self,
         mut current: Candidate,
@@ -747,24 +756,31 @@ impl Run<'_> {
             let free = state.steps.iter().any(|a| a.prim == p && a.support == Support::Table)
                 && state.steps.iter().all(|a| a.support.supports().all(|b| b != p));
             let boxes = current.placement.world_boxes(problem, state);
-            let Some(xy) = mask.best_spot(&boxes, p as usize, free) else { continue };
-            let mut trial = goals.clone();
-            trial[p as usize] = Goal { weight: 1.0, xy };
-            for rigour in [Rigour::Paper, Rigour::LoadPaths] {
-                let Ok((built, placement, matches)) = self.positioned_towards(state, &trial, rigour) else { continue };
-                if matches.count() < current.matches.count() {
-                    continue;
-                }
-                let off_centre = OffCentre::of(&built, &placement);
-                let candidate = Candidate::judged(problem, settings, built, placement, matches, off_centre);
-                if candidate.contradictions > current.contradictions || candidate.disagreement >= current.disagreement {
-                    continue;
-                }
-                if !checked || self.stability(&candidate.state, &candidate.placement) == Stability::Stands {
-                    current = candidate;
-                    goals = trial;
-                    self.stats.fitted += 1;
-                    break;
+            'spots: for xy in mask.best_spots(&boxes, p as usize, free, FIT_SPOTS) {
+                let mut trial = goals.clone();
+                trial[p as usize] = Goal { weight: 1.0, xy };
+                for rigour in [Rigour::Paper, Rigour::LoadPaths] {
+                    let Ok((built, placement, matches)) = self.positioned_towards(&current.state, &trial, rigour)
+                    else {
+                        continue;
+                    };
+                    // The mask first: most spots agree with it no better, and the camera's
+                    // ray casts need not be paid for them.
+                    let disagreement = mask.judge(&placement.world_boxes(problem, &built)).disagreement;
+                    if matches.count() < current.matches.count() || disagreement >= current.disagreement {
+                        continue;
+                    }
+                    let off_centre = OffCentre::of(&built, &placement);
+                    let candidate = Candidate::judged(problem, settings, built, placement, matches, off_centre);
+                    if candidate.contradictions > current.contradictions {
+                        continue;
+                    }
+                    if !checked || self.stability(&candidate.state, &candidate.placement) == Stability::Stands {
+                        current = candidate;
+                        goals = trial;
+                        self.stats.fitted += 1;
+                        break 'spots;
+                    }
                 }
             }
         }

@@ -221,7 +221,8 @@ fn rapier_builds_a_b_and_c_step_by_step_without_a_fall() {
         let moved = copycell_planner::physics::max_displacement(&s.synth.scene, &plan, 0.5);
         assert!(moved.horizontal < copycell_planner::physics::FALL_THRESHOLD_M, "{}: {moved:?}", s.name);
         // Its highest single-support primitive, moved to overhang its support's +x edge by
-        // 1 mm, falls there; 1 mm short of the edge, it stands.
+        // 1 mm, falls there; 1 mm short of the edge, it stands. Only it and what carries it
+        // are built, so that no neighbour catches it as it tips.
         let top = (0..plan.steps.len())
             .filter(|&i| plan.steps[i].supports.len() == 1)
             .max_by(|&a, &b| plan.steps[a].place.position().z.total_cmp(&plan.steps[b].place.position().z))
@@ -232,9 +233,20 @@ fn rapier_builds_a_b_and_c_step_by_step_without_a_fall() {
         for (overhang, falls) in [(-0.001, false), (0.001, true)] {
             let mut moved_top = plan.clone();
             moved_top.steps.truncate(top + 1);
-            let mut p = moved_top.steps[top].place.position();
+            let mut column = vec![moved_top.steps[top].object];
+            for k in (0..top).rev() {
+                let carries = moved_top.steps[k + 1..]
+                    .iter()
+                    .any(|t| column.contains(&t.object) && t.supports.contains(&moved_top.steps[k].object));
+                if carries {
+                    column.push(moved_top.steps[k].object);
+                }
+            }
+            moved_top.steps.retain(|t| column.contains(&t.object));
+            let last = moved_top.steps.len() - 1;
+            let mut p = moved_top.steps[last].place.position();
             p.x = edge + overhang;
-            moved_top.steps[top].place = copycell_model::Pose::new(p, moved_top.steps[top].place.rotation());
+            moved_top.steps[last].place = copycell_model::Pose::new(p, moved_top.steps[last].place.rotation());
             let m = copycell_planner::physics::max_displacement(&s.synth.scene, &moved_top, 0.5);
             assert_eq!(
                 m.horizontal > copycell_planner::physics::FALL_THRESHOLD_M,
@@ -665,4 +677,36 @@ fn the_foreground_mask_puts_hidden_primitives_where_the_sliver_of_them_shows() {
     let (a, _) = solve(&scene, &masked, &mut || false).unwrap();
     let (b, _) = solve(&scene, &camera_only, &mut || false).unwrap();
     assert_eq!(a.steps, b.steps);
+}
+
+#[test]
+fn the_fit_offers_no_spot_inside_another_box_and_tries_the_next() {
+    use copycell_planner::fidelity::{TOLERANCE_M, fidelity, true_build_plan};
+    // gen-11's hidden pillar (#6) shows only as a sliver behind the structure, the same
+    // sliver from anywhere along the camera's ray. The fit's one spot, the first in scan
+    // order, lay inside a hidden brick; the QP pushed the pillar back out on the near side,
+    // where the silhouette agreed no better, and it stayed 16 cm from the truth. Spots inside
+    // another box are not offered any more, and the next ones are tried where the QP cannot
+    // reach the first: the true build, fitted, recovers it.
+    let g = suite::generated(11);
+    let settings = Settings::default();
+    let plan = true_build_plan(&g.synth, &settings).unwrap();
+    let f = fidelity(&g.synth, &plan, TOLERANCE_M);
+    assert_eq!((f.hidden_recovered, f.hidden_total), (1, 1), "{f:?}");
+    // And no spot offered for any inferred primitive of the fitted build cuts into a box.
+    let problem = copycell_planner::Problem::new(&g.synth.scene, &settings).unwrap();
+    let mask = problem.mask.as_ref().unwrap();
+    let best = solve(&g.synth.scene, &settings, &mut || false).unwrap().1.best.unwrap();
+    let boxes = best.placement.world_boxes(&problem, &best.state);
+    for a in best.state.steps.iter().filter(|a| a.target.is_none()) {
+        let p = a.prim as usize;
+        let spots = mask.best_spots(&boxes, p, true, 3);
+        assert!(spots.windows(2).all(|w| (w[0] - w[1]).norm() >= 0.03 - 1e-12), "{spots:?}");
+        for xy in spots {
+            let moved =
+                copycell_geometry::WorldBox::new(nalgebra::Vector3::new(xy.x, xy.y, boxes[p].center.z), boxes[p].half);
+            let cut = (0..boxes.len()).filter(|&k| k != p).find(|&k| moved.intersects(&boxes[k], 1e-6));
+            assert_eq!(cut, None, "#{p} at {xy:?}");
+        }
+    }
 }
