@@ -123,12 +123,21 @@ pub fn hiding_spots(
 /// What the scene's camera says of one candidate.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Evidence {
-    /// The primitives whose visibility contradicts the image ([`judge`]).
-    pub contradictions: usize,
+    /// Matched primitives the camera would hardly see: the plan hides what was seen.
+    pub hidden_detected: usize,
+    /// Inferred primitives the camera would plainly see, which would have been detected.
+    pub inferred_in_view: usize,
     /// The summed fraction the camera would see of the inferred primitives no outlier
     /// explains: of two plans that contradict the image as little, the one whose hidden
     /// primitives the camera would see less of explains better why it missed them.
     pub inferred_seen: f64,
+}
+
+impl Evidence {
+    /// The primitives whose visibility contradicts the image ([`judge`]).
+    pub fn contradictions(&self) -> usize {
+        self.hidden_detected + self.inferred_in_view
+    }
 }
 
 /// How much a candidate contradicts the image (nothing without a camera): the inferred
@@ -156,10 +165,10 @@ pub fn judge(
         }
         let seen = visibility(camera, &boxes, p, SAMPLES).fraction();
         if matched {
-            evidence.contradictions += usize::from(seen < detected_min);
+            evidence.hidden_detected += usize::from(seen < detected_min);
         } else {
             evidence.inferred_seen += seen;
-            evidence.contradictions += usize::from(seen > inferred_max);
+            evidence.inferred_in_view += usize::from(seen > inferred_max);
         }
     }
     evidence

@@ -71,7 +71,8 @@ pub struct Candidate {
 impl Candidate {
     /// A placed build (its steps in the order `placement` builds them) as a candidate: what
     /// the camera says of it ([`evidence::judge`]) and what the foreground mask does
-    /// ([`crate::foreground_fit::MaskEvidence::judge`]), and its untidiness with the inferred
+    /// ([`crate::foreground_fit::MaskEvidence::judge`]; with `mask_overrules_visibility`, it
+    /// alone judges inferred primitives in plain view), and its untidiness with the inferred
     /// primitives' visibility and the mask's disagreement counted in.
     pub fn judged(
         problem: &Problem,
@@ -85,10 +86,16 @@ impl Candidate {
         let seen = evidence::judge(problem, &state, &placement, p.inferred_visible_max, p.detected_visible_min);
         let mut untidiness = untidiness(&off_centre, &matches) + p.inferred_seen_cost_m2 * seen.inferred_seen;
         let mut disagreement = 0;
-        let mut contradictions = seen.contradictions;
+        let mut contradictions = seen.contradictions();
         if let Some(mask) = &problem.mask {
             let judged = mask.judge(&placement.world_boxes(problem, &state));
             disagreement = judged.disagreement;
+            // The mask says whether an inferred primitive in plain view is there: where it
+            // shows the structure, the estimator missed one; where it shows table, the
+            // primitive leaves a patch.
+            if p.mask_overrules_visibility {
+                contradictions -= seen.inferred_in_view;
+            }
             contradictions += judged.patches;
             untidiness += p.foreground_cost_m2 * disagreement as f64;
         }

@@ -417,7 +417,7 @@ fn an_inferred_primitive_in_plain_view_contradicts_the_image_and_one_hidden_does
         let placement = place(&problem, &settings, &state).unwrap();
         judge(&problem, &state, &placement, 0.5, 0.2)
     };
-    let count = |s: &BenchScene, scene: &copycell_model::Scene| evidence(s, scene).contradictions;
+    let count = |s: &BenchScene, scene: &copycell_model::Scene| evidence(s, scene).contradictions();
     let [a, _, c] = &structures()[..] else { panic!("three structures") };
     assert_eq!(count(a, &a.synth.scene), 0, "A as seen");
     // C's rear arch is inferred, behind the front one and under the deck.
@@ -434,7 +434,7 @@ fn an_inferred_primitive_in_plain_view_contradicts_the_image_and_one_hidden_does
     let far = pose.position() + nalgebra::Vector3::new(0.0, 0.3, 0.0);
     scene.target[cube].pose = copycell_model::Pose::new(far, tilt * pose.rotation());
     let seen = evidence(a, &scene);
-    assert_eq!(seen.contradictions, 1, "A with its top cube an outlier elsewhere");
+    assert_eq!(seen.contradictions(), 1, "A with its top cube an outlier elsewhere");
     assert!(seen.inferred_seen > 0.5 && seen.inferred_seen <= 1.0, "{seen:?}");
     // Without a camera there is no evidence either way.
     scene.camera = None;
@@ -502,7 +502,7 @@ fn a_plan_that_matches_every_detection_but_contradicts_the_image_does_not_stop_t
     let problem = copycell_planner::Problem::new(&g.synth.scene, &settings).unwrap();
     let (_, outcome) = solve(&g.synth.scene, &blind, &mut || false).unwrap();
     let b = outcome.best.unwrap();
-    assert!(judge(&problem, &b.state, &b.placement, 0.5, 0.2).contradictions > 0);
+    assert!(judge(&problem, &b.state, &b.placement, 0.5, 0.2).contradictions() > 0);
 }
 
 #[test]
@@ -709,4 +709,29 @@ fn the_fit_offers_no_spot_inside_another_box_and_tries_the_next() {
             assert_eq!(cut, None, "#{p} at {xy:?}");
         }
     }
+}
+
+#[test]
+fn with_the_mask_a_primitive_the_estimator_missed_in_plain_view_is_copied() {
+    use copycell_planner::fidelity::TOLERANCE_M;
+    // gen-14's brick #9 stands in full view, yet the estimator missed it (the synthesiser
+    // misses 3 % of what it sees). By the camera alone an inferred primitive there would have
+    // been detected, so every plan that puts one there contradicts the image; the mask shows
+    // it, and with `mask_overrules_visibility` the plan copies it.
+    let g = suite::generated(14);
+    let truth = &g.synth.truth.prims[9];
+    assert!(g.synth.visible[9] > 0.9 && !g.synth.sources.contains(&copycell_planner::synth::Source::Seen(9)));
+    let copies = |settings: &Settings| {
+        let (plan, outcome) = solve(&g.synth.scene, settings, &mut || false).unwrap();
+        verify(&g.synth.scene, &plan, settings).unwrap();
+        let near = plan
+            .steps
+            .iter()
+            .any(|s| s.type_name == truth.type_name && (s.place.position() - truth.center).norm() <= TOLERANCE_M);
+        (near, outcome.best.unwrap().contradictions)
+    };
+    let settings = Settings::default();
+    assert_eq!(copies(&settings), (true, 0));
+    let (near, contradictions) = copies(&settings.with(|p| p.mask_overrules_visibility = false));
+    assert!(!near || contradictions > 0, "{near} {contradictions}");
 }

@@ -545,6 +545,13 @@ pub struct PlannerSection {
     /// costs this much untidiness (m²): of plans that explain the detections equally well,
     /// the one whose hidden primitives show where the mask does wins.
     pub foreground_cost_m2: f64,
+    /// With a foreground mask, the mask alone says whether an inferred primitive the camera
+    /// would plainly see contradicts the image: where the mask shows the structure, the pose
+    /// estimator missed a primitive that is there (estimators miss some in plain view); where
+    /// it shows table, the primitive leaves a solid patch, which contradicts the image. False
+    /// counts a plainly visible inferred primitive as a contradiction even where the mask
+    /// shows one. Without a mask, `inferred_visible_max` always holds.
+    pub mask_overrules_visibility: bool,
 }
 
 impl Default for PlannerSection {
@@ -575,6 +582,7 @@ impl Default for PlannerSection {
             inferred_seen_cost_m2: 1e-3,
             use_foreground_mask: true,
             foreground_cost_m2: 5e-5,
+            mask_overrules_visibility: true,
         }
     }
 }
