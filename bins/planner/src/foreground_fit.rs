@@ -5,9 +5,10 @@
 //! detected primitive covers. Where the plan's silhouette and the mask disagree, an inferred
 //! primitive is in the wrong place: moved so that what the camera would see of it covers
 //! such cells (and no table), it stands where the original does. This module scores a
-//! candidate's silhouette against the mask and finds, for one inferred primitive, the spot
-//! that agrees best; the search ([`crate::search`]) pulls the primitive there with the
-//! position QP and keeps the result only if it is still a valid plan.
+//! candidate's silhouette against the mask and finds, for one inferred primitive, the few
+//! spots that agree best; the search ([`crate::search`]) pulls the primitive to each in turn
+//! with the position QP and keeps the first result that agrees better and is still a valid
+//! plan.
 
 use copycell_geometry::WorldBox;
 use copycell_geometry::silhouette::Silhouette;
