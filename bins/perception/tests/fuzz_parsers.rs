@@ -3,8 +3,8 @@
 //! Random bytes, and valid documents cut short, with bytes replaced or inserted, go into
 //! each reader (BOP CSV, CosyPose, scene, plan, camera, library, cell.toml, estimate
 //! recognition, foreground mask PGM), and random bytes into every message decoder (a
-//! corrupt shared-memory sample must be refused, not crash the reader). The cargo-fuzz targets in `fuzz/` run
-//! the same readers for longer.
+//! corrupt shared-memory sample must be refused, not crash the reader). The cargo-fuzz
+//! targets in `fuzz/` run the same readers for longer.
 #![allow(clippy::unwrap_used)] // a test that cannot unwrap has failed
 
 use std::path::Path;

@@ -85,10 +85,11 @@ impl MaskEvidence {
     }
 
     /// Where box `p` of `boxes`, moved horizontally, agrees with the mask better than where
-    /// it stands: up to `count` spots, best first, at least [`SPOT_SEPARATION_M`] apart. They
-    /// are tried within [`LOCAL_REACH_M`] of where it stands, and, when `free` (nothing rests
-    /// on it and it rests on the table), anywhere its silhouette would cover cells nothing
-    /// else explains.
+    /// it stands: up to `count` spots, best first, picked on the coarse grid at least
+    /// [`SPOT_SEPARATION_M`] apart and then refined (so at least a centimetre apart). They are
+    /// tried within [`LOCAL_REACH_M`] of where it stands, and, when `free` (nothing rests on
+    /// it and it rests on the table), anywhere its silhouette would cover cells nothing else
+    /// explains.
     ///
     /// A spot where the box would cut into another box is none: the position QP would push
     /// it out to whichever side is nearest, not where the mask shows it. Often several spots
@@ -165,8 +166,9 @@ impl MaskEvidence {
 /// structure are looked for in groups at least this large.
 pub const MIN_SPOT_GAIN: usize = 6;
 
-/// The spots [`MaskEvidence::best_spots`] offers for one box lie at least this far apart
-/// (m): three coarse steps, so that no two are the same spot refined.
+/// The spots [`MaskEvidence::best_spots`] offers for one box are picked at least this far
+/// apart on the coarse grid (m): three coarse steps, so that refined (each moves at most one
+/// coarse step) no two are the same spot.
 pub const SPOT_SEPARATION_M: f64 = 0.03;
 
 /// The groups of 8-connected cells `(col, row)` for which `member` holds, each grown by

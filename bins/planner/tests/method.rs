@@ -701,7 +701,10 @@ fn the_fit_offers_no_spot_inside_another_box_and_tries_the_next() {
     for a in best.state.steps.iter().filter(|a| a.target.is_none()) {
         let p = a.prim as usize;
         let spots = mask.best_spots(&boxes, p, true, 3);
-        assert!(spots.windows(2).all(|w| (w[0] - w[1]).norm() >= 0.03 - 1e-12), "{spots:?}");
+        // Picked 3 cm apart, each refined by at most one 1 cm step: at least 1 cm apart.
+        let apart =
+            spots.iter().enumerate().all(|(i, a)| spots[i + 1..].iter().all(|b| (a - b).norm() >= 0.01 - 1e-12));
+        assert!(apart, "{spots:?}");
         for xy in spots {
             let moved =
                 copycell_geometry::WorldBox::new(nalgebra::Vector3::new(xy.x, xy.y, boxes[p].center.z), boxes[p].half);

@@ -5,8 +5,9 @@
 //! thousands of candidates, so the rays are made once per camera and each is tested against
 //! the boxes by the slab method (the boxes are axis-aligned), only against the boxes whose
 //! projection covers its cell. A box in front of the camera projects to a convex polygon, so
-//! the cells it covers in a row are one run: only the cells before and after each run are
-//! tested ([`Silhouette::runs`]). `tests` checks it against parry3d's ray cast.
+//! the cells it covers in a row are one run, whose ends are looked for from the row before's:
+//! the cells inside are not tested ([`Silhouette::runs`]). `tests` checks it against parry3d's
+//! ray cast.
 
 use copycell_model::{Camera, Foreground};
 use nalgebra::{Point3, Vector3};
@@ -131,14 +132,14 @@ impl Silhouette {
             return;
         }
         let (start, end) = rect.cols;
+        if start >= end {
+            return;
+        }
         let mut before: Option<(u32, u32)> = None;
         for row in rect.rows.0..rect.rows.1 {
-            let hit = |c: u32| self.hits(c, row, b);
-            let found = match before {
-                None => (start..end).find(|&c| hit(c)).map(|first| (first, (first + 1..end).rev().find(|&c| hit(c)))),
-                Some((f, l)) => run_from(f, l, start, end, &hit).map(|(first, last)| (first, Some(last))),
-            };
-            before = found.map(|(first, last)| (first, last.unwrap_or(first)));
+            // A row after one without a run is looked for from its first cell.
+            let (first, last) = before.unwrap_or((start, start));
+            before = run_from(first, last, start, end, &|c| self.hits(c, row, b));
             if let Some((first, last)) = before {
                 run(row, first, last);
             }
