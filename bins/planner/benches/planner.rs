@@ -1,11 +1,12 @@
 //! Criterion benches of the planner's inner loop on the suite's structure C (N = 11):
 //! one position solve with penetration removal, one whole rollout (operators, positions,
-//! reward), and the exact static check of every prefix of a finished plan.
+//! reward), and the exact static check of every prefix of a finished plan (with the LP
+//! alone as its baseline).
 
 use copycell_planner::positions::place;
 use copycell_planner::reward::Matches;
 use copycell_planner::search::random_build;
-use copycell_planner::stability;
+use copycell_planner::stability::{self, Standing};
 use copycell_planner::{Problem, QpForm, Settings, suite};
 use criterion::{Criterion, criterion_group, criterion_main};
 use std::hint::black_box;
@@ -40,17 +41,13 @@ fn benches(c: &mut Criterion) {
     let (plan, outcome) = copycell_planner::solve(&scene, &settings, &mut || false).expect("C plans");
     assert_eq!(plan.steps.len(), 11);
     let best = outcome.best.expect("C is solved");
+    let (friction, margin) = (settings.planner.friction, settings.planner.stability_margin_m);
     c.bench_function("exact static check of every prefix, C (11 primitives)", |b| {
-        b.iter(|| {
-            black_box(stability::check(
-                &problem,
-                &best.state,
-                &best.placement,
-                settings.planner.friction,
-                settings.planner.stability_margin_m,
-                true,
-            ))
-        })
+        b.iter(|| black_box(stability::check(&problem, &best.state, &best.placement, friction, margin, true)))
+    });
+    // The baseline: every group by the LP, without the test without friction first.
+    c.bench_function("exact static check of every prefix, C, by the LP alone", |b| {
+        b.iter(|| black_box(Standing::lp_only(friction, margin, true).check(&problem, &best.state, &best.placement)))
     });
 }
 
