@@ -3,8 +3,8 @@
 
 use copycell_model::Camera;
 use nalgebra::{Point3, Vector3};
+use parry3d_f64::bounding_volume::Aabb;
 use parry3d_f64::query::{Ray, RayCast};
-use parry3d_f64::shape::Cuboid;
 
 use crate::parry_convert;
 use crate::world_box::WorldBox;
@@ -33,8 +33,7 @@ pub fn first_hit(boxes: &[WorldBox], origin: &Point3<f64>, dir: &Vector3<f64>) -
     let ray = Ray::new(parry_convert::point(origin), parry_convert::vector(dir));
     let mut best: Option<(usize, f64)> = None;
     for (i, b) in boxes.iter().enumerate() {
-        let (shape, pose) = cuboid(b);
-        if let Some(t) = shape.cast_ray(&pose, &ray, f64::MAX, true)
+        if let Some(t) = aabb(b).cast_local_ray(&ray, f64::MAX, true)
             && best.is_none_or(|(_, bt)| t < bt)
         {
             best = Some((i, t));
@@ -74,13 +73,13 @@ pub fn visibility(camera: &Camera, boxes: &[WorldBox], target: usize, samples: u
     // The boxes that may stand in front, with their index (a tie in distance goes to the
     // lower index, as in `first_hit`). One partly behind the camera is kept.
     let overlaps = |r: (f64, f64, f64, f64)| r.0 < u1 && r.2 > u0 && r.1 < v1 && r.3 > v0;
-    let occluders: Vec<(usize, Cuboid, parry3d_f64::math::Pose)> = boxes
+    let occluders: Vec<(usize, Aabb)> = boxes
         .iter()
         .enumerate()
         .filter(|&(k, b)| k != target && projected_rect(camera, b).is_none_or(overlaps))
-        .map(|(k, b)| (k, cuboid(b).0, cuboid(b).1))
+        .map(|(k, b)| (k, aabb(b)))
         .collect();
-    let (shape, pose) = cuboid(&boxes[target]);
+    let shape = aabb(&boxes[target]);
     let n = samples.max(1);
     let mut result = Visibility { covered: 0, seen: 0 };
     for i in 0..n {
@@ -89,11 +88,11 @@ pub fn visibility(camera: &Camera, boxes: &[WorldBox], target: usize, samples: u
             let v = v0 + (v1 - v0) * (j as f64 + 0.5) / n as f64;
             let (origin, dir) = pixel_ray(camera, u, v);
             let ray = Ray::new(parry_convert::point(&origin), parry_convert::vector(&dir));
-            let Some(t) = shape.cast_ray(&pose, &ray, f64::MAX, true) else { continue };
+            let Some(t) = shape.cast_local_ray(&ray, f64::MAX, true) else { continue };
             result.covered += 1;
             let hidden = occluders
                 .iter()
-                .any(|(k, s, p)| s.cast_ray(p, &ray, t, true).is_some_and(|tk| tk < t || (tk == t && *k < target)));
+                .any(|(k, s)| s.cast_local_ray(&ray, t, true).is_some_and(|tk| tk < t || (tk == t && *k < target)));
             if !hidden {
                 result.seen += 1;
             }
@@ -115,12 +114,10 @@ pub fn projected_rect(camera: &Camera, b: &WorldBox) -> Option<(f64, f64, f64, f
     Some(r)
 }
 
-/// A box as parry3d's shape and pose.
-fn cuboid(b: &WorldBox) -> (Cuboid, parry3d_f64::math::Pose) {
-    (
-        Cuboid::new(parry_convert::vector(&b.half)),
-        parry3d_f64::math::Pose::from_translation(parry_convert::vector(&b.center)),
-    )
+/// A box as parry3d's axis-aligned bounding box, which it is: the world frame's rays are
+/// cast against it directly, with no pose to carry them into a shape's frame.
+fn aabb(b: &WorldBox) -> Aabb {
+    Aabb::new(parry_convert::vector(&(b.center - b.half)), parry_convert::vector(&(b.center + b.half)))
 }
 
 #[cfg(test)]
