@@ -2,23 +2,25 @@
 //! a candidate structure would cast, to compare with the mask the camera gave.
 //!
 //! One ray per cell, through its centre pixel, from the camera's centre. A planner compares
-//! thousands of candidates, so the rays are made once per camera and each is tested against
-//! the boxes by the slab method (the boxes are axis-aligned), only against the boxes whose
-//! projection covers its cell. A box in front of the camera projects to a convex polygon, so
-//! the cells it covers in a row are one run, whose ends are looked for from the row before's:
-//! the cells inside are not tested ([`Silhouette::runs`]). `tests` checks it against parry3d's
-//! ray cast.
+//! thousands of candidates, so no ray is cast for a box in front of the camera: it projects
+//! to the convex hull of its corners, and the cells it covers in a row are one run, between
+//! where the row crosses the projections of its edges ([`Silhouette::runs`]). A box partly
+//! behind the camera is tested ray by ray, by the slab method (the boxes are axis-aligned),
+//! the rays made once per camera. `tests` checks the runs against the rays, and those against
+//! parry3d's ray cast.
 
 use copycell_model::{Camera, Foreground};
-use nalgebra::{Point3, Vector3};
+use nalgebra::{IsometryMatrix3, Point3, Vector3};
 
-use crate::visibility::{pixel_ray, projected_rect};
+use crate::visibility::{pixel_ray, project_from, projected_rect};
 use crate::world_box::WorldBox;
 
 /// The rays of one camera's mask grid.
 #[derive(Clone, Debug)]
 pub struct Silhouette {
     origin: Point3<f64>,
+    /// The world in the camera's frame, to project box corners with.
+    camera_from_world: IsometryMatrix3<f64>,
     /// An all-background mask of the grid.
     blank: Foreground,
     /// Per cell, row-major: the inverse of the ray's direction, per axis.
@@ -78,7 +80,16 @@ impl Silhouette {
         }
         let mut blank = mask.clone();
         blank.clear();
-        Silhouette { origin, blank, inverse, cell_px: mask.cell_px, cols: mask.cols, rows: mask.rows }
+        let camera_from_world = camera.t_world_camera.inverse();
+        Silhouette {
+            origin,
+            camera_from_world,
+            blank,
+            inverse,
+            cell_px: mask.cell_px,
+            cols: mask.cols,
+            rows: mask.rows,
+        }
     }
 
     /// The cells whose centre may fall in `b`'s projection (a cell's worth wider each way);
@@ -115,32 +126,38 @@ impl Silhouette {
     }
 
     /// The cells whose rays meet `b`, as runs `(row, first col, last col)`, row by row. A
-    /// box wholly in front of the camera projects to a convex polygon, and the cell centres of
-    /// one row lie on a line, so its hits in a row are one run, whose ends move little from
-    /// one row to the next: each row's ends are looked for from the row before's, and the
-    /// cells inside are not tested. A box partly behind the camera is tested cell by cell
-    /// (runs of one cell).
+    /// box wholly in front of the camera projects to the convex hull of its corners'
+    /// projections, and a ray meets the box exactly where its pixel lies in that hull; the
+    /// hull's edges are projections of the box's edges, and every projected edge lies in the
+    /// hull, so a row's run spans the projected edges that cross the row's line of cell
+    /// centres ([`Edges::span`]). No ray is cast. A box partly behind the camera is tested
+    /// cell by cell (runs of one cell).
     pub fn runs(&self, camera: &Camera, b: &WorldBox, mut run: impl FnMut(u32, u32, u32)) {
-        let projected = projected_rect(camera, b);
-        let rect = self.rect_around(projected);
-        if projected.is_none() {
-            for (col, row) in rect.cells() {
+        let Some(edges) = Edges::of(camera, &self.camera_from_world, b) else {
+            for (col, row) in self.rect_around(None).cells() {
                 if self.hits(col, row, b) {
                     run(row, col, col);
                 }
             }
             return;
-        }
+        };
+        let rect = self.rect_around(Some(edges.bounds));
         let (start, end) = rect.cols;
         if start >= end {
             return;
         }
-        let mut before: Option<(u32, u32)> = None;
+        let c = f64::from(self.cell_px);
         for row in rect.rows.0..rect.rows.1 {
-            // A row after one without a run is looked for from its first cell.
-            let (first, last) = before.unwrap_or((start, start));
-            before = run_from(first, last, start, end, &|c| self.hits(c, row, b));
-            if let Some((first, last)) = before {
+            let Some((u0, u1)) = edges.span((f64::from(row) + 0.5) * c) else { continue };
+            // The cells whose centres `(col + 0.5)·c` lie in `u0..=u1`, within the rectangle.
+            let (lo, hi) = ((u0 / c - 0.5).max(f64::from(start)), (u1 / c - 0.5).min(f64::from(end - 1)));
+            if hi < lo {
+                continue;
+            }
+            // Both are at least `start`, so truncation floors them.
+            let first = if f64::from(lo as u32) < lo { lo as u32 + 1 } else { lo as u32 };
+            let last = hi as u32;
+            if first <= last {
                 run(row, first, last);
             }
         }
@@ -160,34 +177,65 @@ impl Silhouette {
     }
 }
 
-/// The run of columns in `start..end` for which `hit` holds (one interval, or none), looked
-/// for from the run `first..=last` of the row before: a few tests at each end, unless the
-/// row has none.
-fn run_from(first: u32, last: u32, start: u32, end: u32, hit: &dyn Fn(u32) -> bool) -> Option<(u32, u32)> {
-    // One cell of the run: the row before's first, or the nearest hit right of it, or else
-    // the nearest left of it. The run is one interval: if `first` misses, it lies wholly on
-    // one side.
-    let inside = if hit(first) {
-        first
-    } else {
-        (first + 1..end).find(|&c| hit(c)).or_else(|| (start..first).rev().find(|&c| hit(c)))?
-    };
-    let mut lo = inside;
-    while lo > start && hit(lo - 1) {
-        lo -= 1;
-    }
-    // Its last: from the row before's, out while it hits, or in while it misses.
-    let mut hi = last.clamp(inside, end - 1);
-    if hit(hi) {
-        while hi + 1 < end && hit(hi + 1) {
-            hi += 1;
+/// A box's twelve edges in the image, each from its lower `v` to its higher, for finding
+/// where a row's line crosses them.
+struct Edges {
+    /// Per edge: the lower end's `(u, v)`, the higher end's `v`, and `du/dv` (0 for an edge
+    /// along the row).
+    edges: [((f64, f64), f64, f64); 12],
+    /// The corners' bounding rectangle `(u_min, v_min, u_max, v_max)`.
+    bounds: (f64, f64, f64, f64),
+    /// The edges along a row: both ends' `u`, for a line through them.
+    flat: [(f64, f64); 12],
+}
+
+impl Edges {
+    /// `b`'s edges in `camera`'s image (`camera_from_world`, its pose inverted), `None` if
+    /// a corner lies behind the camera.
+    fn of(camera: &Camera, camera_from_world: &IsometryMatrix3<f64>, b: &WorldBox) -> Option<Edges> {
+        let mut corners = [(0.0, 0.0); 8];
+        let mut bounds = (f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY);
+        for (i, corner) in corners.iter_mut().enumerate() {
+            let sign = |bit: usize| if i & bit == 0 { -1.0 } else { 1.0 };
+            let p = b.center + Vector3::new(sign(1) * b.half.x, sign(2) * b.half.y, sign(4) * b.half.z);
+            *corner = project_from(camera, camera_from_world, &p.into())?;
+            bounds = (bounds.0.min(corner.0), bounds.1.min(corner.1), bounds.2.max(corner.0), bounds.3.max(corner.1));
         }
-    } else {
-        while hi > inside && !hit(hi) {
-            hi -= 1;
+        let mut edges = [((0.0, 0.0), 0.0, 0.0); 12];
+        let mut flat = [(0.0, 0.0); 12];
+        let mut k = 0;
+        for i in 0..8 {
+            for bit in [1, 2, 4] {
+                if i & bit != 0 {
+                    continue;
+                }
+                let (p, q) = (corners[i], corners[i | bit]);
+                let (lo, hi) = if p.1 <= q.1 { (p, q) } else { (q, p) };
+                let slope = if hi.1 > lo.1 { (hi.0 - lo.0) / (hi.1 - lo.1) } else { 0.0 };
+                edges[k] = (lo, hi.1, slope);
+                flat[k] = (lo.0, hi.0);
+                k += 1;
+            }
         }
+        Some(Edges { edges, bounds, flat })
     }
-    Some((lo, hi))
+
+    /// Where the hull meets the line of pixels at `v`: its lowest and highest `u`.
+    fn span(&self, v: f64) -> Option<(f64, f64)> {
+        let (mut u0, mut u1) = (f64::INFINITY, f64::NEG_INFINITY);
+        for (((lo_u, lo_v), hi_v, slope), (a, b)) in self.edges.iter().zip(&self.flat) {
+            if v < *lo_v || v > *hi_v {
+                continue;
+            }
+            if hi_v > lo_v {
+                let u = lo_u + (v - lo_v) * slope;
+                (u0, u1) = (u0.min(u), u1.max(u));
+            } else {
+                (u0, u1) = (u0.min(a.min(*b)), u1.max(a.max(*b)));
+            }
+        }
+        (u0 <= u1).then_some((u0, u1))
+    }
 }
 
 #[cfg(test)]

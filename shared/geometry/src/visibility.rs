@@ -2,7 +2,7 @@
 //! that is not hidden behind another, by casting one ray per sampled pixel with parry3d.
 
 use copycell_model::Camera;
-use nalgebra::{Point3, Vector3};
+use nalgebra::{IsometryMatrix3, Point3, Vector3};
 use parry3d_f64::bounding_volume::Aabb;
 use parry3d_f64::query::{Ray, RayCast};
 
@@ -20,7 +20,12 @@ pub fn pixel_ray(camera: &Camera, u: f64, v: f64) -> (Point3<f64>, Vector3<f64>)
 
 /// The pixel a world point projects to, if it lies in front of the camera.
 pub fn project(camera: &Camera, p: &Point3<f64>) -> Option<(f64, f64)> {
-    let c = camera.t_world_camera.inverse() * p;
+    project_from(camera, &camera.t_world_camera.inverse(), p)
+}
+
+/// [`project`] with the camera's pose already inverted, for projecting many points.
+pub fn project_from(camera: &Camera, camera_from_world: &IsometryMatrix3<f64>, p: &Point3<f64>) -> Option<(f64, f64)> {
+    let c = camera_from_world * p;
     if c.z <= 1e-6 {
         return None;
     }
@@ -104,11 +109,12 @@ pub fn visibility(camera: &Camera, boxes: &[WorldBox], target: usize, samples: u
 /// The pixel rectangle `(u_min, v_min, u_max, v_max)` bounding a box's projection, unclipped;
 /// `None` if a corner lies behind the camera.
 pub fn projected_rect(camera: &Camera, b: &WorldBox) -> Option<(f64, f64, f64, f64)> {
+    let camera_from_world = camera.t_world_camera.inverse();
     let mut r = (f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY);
     for corner in 0..8 {
         let sign = |bit: usize| if corner & bit == 0 { -1.0 } else { 1.0 };
         let p = b.center + Vector3::new(sign(1) * b.half.x, sign(2) * b.half.y, sign(4) * b.half.z);
-        let (u, v) = project(camera, &p.into())?;
+        let (u, v) = project_from(camera, &camera_from_world, &p.into())?;
         r = (r.0.min(u), r.1.min(v), r.2.max(u), r.3.max(v));
     }
     Some(r)
