@@ -104,11 +104,10 @@ impl MaskEvidence {
         let start = cover.cost(self, &here);
         let reach = Vector2::repeat(LOCAL_REACH_M);
         let mut grid = Vec::new();
-        cover.grid(self, &here, (here.center.xy() - reach, here.center.xy() + reach), &clear, &mut grid);
+        cover.grid(self, &here, (here.center.xy() - reach, here.center.xy() + reach), &clear, start, &mut grid);
         if let Some(region) = cover.reaching(self, &here).filter(|_| free) {
-            cover.grid(self, &here, region, &clear, &mut grid);
+            cover.grid(self, &here, region, &clear, start, &mut grid);
         }
-        grid.retain(|g| g.0 < start);
         let from_here = |xy: &Vector2<f64>| (xy - here.center.xy()).norm();
         grid.sort_by(|a, b| a.0.cmp(&b.0).then(from_here(&a.1).total_cmp(&from_here(&b.1))));
         let mut picked: Vec<(isize, Vector2<f64>)> = Vec::new();
@@ -213,6 +212,10 @@ struct Coverage {
     /// cells `0..c` cost `before[r * (cols + 1) + c]`, so that a run costs two lookups.
     before: Vec<isize>,
     cols: usize,
+    /// How many cells of the structure they leave uncovered in cells `0..c × 0..r`, at
+    /// `open[r * (cols + 1) + c]`: the most a box over a range of cells can gain
+    /// ([`Coverage::best_possible`]).
+    open: Vec<isize>,
     /// The cells of the structure they leave unexplained, in groups of at least
     /// [`MIN_SPOT_GAIN`] touching cells (a thinner sliver beside a detected box is its pose's
     /// error).
@@ -224,14 +227,19 @@ impl Coverage {
         let covered = e.silhouette.render(&e.camera, others);
         let cols = e.mask.cols as usize;
         let mut before = Vec::with_capacity((cols + 1) * e.mask.rows as usize);
+        let mut open = vec![0; (cols + 1) * (e.mask.rows as usize + 1)];
         for row in 0..e.mask.rows {
             let mut sum = 0;
+            let mut in_row = 0;
             before.push(sum);
             for col in 0..e.mask.cols {
                 if !covered.get(col, row) {
                     sum += if e.mask.get(col, row) { -1 } else { 1 };
+                    in_row += isize::from(e.mask.get(col, row));
                 }
                 before.push(sum);
+                let at = (row as usize + 1) * (cols + 1) + col as usize + 1;
+                open[at] = open[at - cols - 1] + in_row;
             }
         }
         let unexplained = match e.mask.without(&covered) {
@@ -242,7 +250,18 @@ impl Coverage {
                 .flatten()
                 .collect(),
         };
-        Coverage { before, cols, unexplained }
+        Coverage { before, cols, open, unexplained }
+    }
+
+    /// The least [`Coverage::cost`] box `b` could have: every uncovered cell of the structure
+    /// in the cells its projection may cover, none of the table.
+    fn best_possible(&self, e: &MaskEvidence, b: &WorldBox) -> isize {
+        let r = e.silhouette.rect_of(&e.camera, b);
+        if r.is_empty() {
+            return 0;
+        }
+        let at = |c: u32, row: u32| self.open[row as usize * (self.cols + 1) + c as usize];
+        -(at(r.cols.1, r.rows.1) - at(r.cols.0, r.rows.1) - at(r.cols.1, r.rows.0) + at(r.cols.0, r.rows.0))
     }
 
     /// How much the box changes the disagreement: each cell it covers that the others do
@@ -267,21 +286,23 @@ impl Coverage {
         region: (Vector2<f64>, Vector2<f64>),
     ) {
         let mut grid = Vec::new();
-        self.grid(e, b, region, &|_| true, &mut grid);
-        if let Some(&coarse) = grid.iter().filter(|g| g.0 < best.0).min_by_key(|g| g.0) {
+        self.grid(e, b, region, &|_| true, best.0, &mut grid);
+        if let Some(&coarse) = grid.iter().min_by_key(|g| g.0) {
             *best = self.refine(e, b, coarse, &|_| true);
         }
     }
 
     /// The cost of `b` moved (its height kept) to each point of a grid [`COARSE_STEP_M`]
-    /// apart over `region` (lowest and highest x, y) where `allowed` holds, appended to `out`
-    /// in order of x, then y.
+    /// apart over `region` (lowest and highest x, y) where `allowed` holds and the cost is
+    /// below `below`, appended to `out` in order of x, then y. A point whose
+    /// [`Coverage::best_possible`] is not below is not scored.
     fn grid(
         &self,
         e: &MaskEvidence,
         b: &WorldBox,
         region: (Vector2<f64>, Vector2<f64>),
         allowed: &dyn Fn(&WorldBox) -> bool,
+        below: isize,
         out: &mut Vec<(isize, Vector2<f64>)>,
     ) {
         let (lo, hi) = region;
@@ -290,8 +311,11 @@ impl Coverage {
             for j in 0..=n.y {
                 let xy = lo + Vector2::new(i as f64, j as f64) * COARSE_STEP_M;
                 let moved = moved_to(b, xy);
-                if allowed(&moved) {
-                    out.push((self.cost(e, &moved), xy));
+                if allowed(&moved) && self.best_possible(e, &moved) < below {
+                    let cost = self.cost(e, &moved);
+                    if cost < below {
+                        out.push((cost, xy));
+                    }
                 }
             }
         }
@@ -312,7 +336,7 @@ impl Coverage {
             for j in -k..=k {
                 let xy = spot.1 + Vector2::new(i as f64, j as f64) * FINE_STEP_M;
                 let moved = moved_to(b, xy);
-                if allowed(&moved) {
+                if allowed(&moved) && self.best_possible(e, &moved) < best.0 {
                     let c = self.cost(e, &moved);
                     if c < best.0 {
                         best = (c, xy);
