@@ -200,6 +200,8 @@ pub struct Stats {
     pub polished: u64,
     /// Inferred primitives the foreground fit moved ([`crate::foreground_fit`]).
     pub fitted: u64,
+    /// The search's candidates fitted to the mask to be set aside ([`Run::set_aside`]).
+    pub search_fits: u64,
 }
 
 #[derive(Clone, Debug)]
@@ -220,7 +222,7 @@ pub fn search(problem: &Problem, settings: &Settings, cancel: &mut dyn FnMut() -
     };
     let stop = match stop {
         StopReason::Cancelled | StopReason::TimeLimit => stop,
-        _ => run.polish_both(started, cancel).or_else(|| run.fit(started, cancel)).unwrap_or(stop),
+        _ => run.finish(started, cancel).unwrap_or(stop),
     };
     Outcome { best: run.best, stats: run.stats, stop, elapsed_ms: started.elapsed().as_secs_f64() * 1e3 }
 }
@@ -263,6 +265,9 @@ struct Run<'a> {
     kept: u64,
     /// The best before the present one.
     runner_up: Option<Candidate>,
+    /// The best of the search's candidates that beat the best once fitted to the mask
+    /// ([`Run::set_aside`]), polished too when the search stops.
+    aside: Option<Candidate>,
     /// The structures the exact check found standing.
     standing: stability::Standing,
     stats: Stats,
@@ -283,6 +288,7 @@ impl<'a> Run<'a> {
             success_at: None,
             kept: 0,
             runner_up: None,
+            aside: None,
             standing: stability::Standing::new(p.friction, p.stability_margin_m, p.check_prefixes),
             stats: Stats::default(),
             scratch: Scratch::default(),
@@ -570,6 +576,7 @@ impl<'a> Run<'a> {
         let Some(candidate) = self.scored(built, placement, matches) else { return reward };
         reward = self.penalised(&candidate.matches, candidate.contradictions);
         if !self.beats(&candidate) {
+            self.set_aside(candidate);
             return reward;
         }
         if self.stability(&candidate.state, &candidate.placement) == Stability::Stands {
@@ -655,6 +662,56 @@ impl<'a> Run<'a> {
         self.runner_up = self.best.replace(candidate);
         self.best_at = self.stats.rollouts;
         self.kept += 1;
+    }
+
+    /// With the mask, fits to it ([`Run::fit_candidate`]) a candidate that matches as many
+    /// detections as the best but contradicts the image more, up to `search_fits` of them.
+    /// Nothing pulls a hidden primitive that carries nothing and rests on nothing detected,
+    /// and the QP leaves it wherever the constraints allow, often where the mask shows
+    /// table: a build the search judges worse is often the true one with its hidden
+    /// primitives out of place. If, fitted, it beats the best and stands, it is set aside
+    /// (the best of such) and polished when the search stops ([`Run::finish`]). It does not
+    /// become the best: made the best, it stopped the search sooner, and the copies were
+    /// worse (seeds 0 to 5 of the generated suite, 20 fits: 46.3 hidden primitives recovered
+    /// of 84, against 48.2 without, and 49.5 set aside). Set aside but not polished, it
+    /// gained nothing (48.2).
+    fn set_aside(&mut self, candidate: Candidate) {
+        let worth = self.problem.mask.is_some()
+            && self.stats.search_fits < self.settings.planner.search_fits
+            && self.best.as_ref().is_some_and(|b| {
+                candidate.matches.count() == b.matches.count() && candidate.contradictions > b.contradictions
+            });
+        if !worth {
+            return;
+        }
+        self.stats.search_fits += 1;
+        let fitted = self.fit_candidate(candidate, false, &mut || false);
+        if self.beats(&fitted)
+            && self.aside.as_ref().is_none_or(|a| ranks_above(&fitted, a))
+            && self.stability(&fitted.state, &fitted.placement) == Stability::Stands
+        {
+            self.aside = Some(fitted);
+        }
+    }
+
+    /// The work after the search: polishes and fits the best ([`Run::polish_both`],
+    /// [`Run::fit`]), then the candidate set aside ([`Run::set_aside`]) if there is one,
+    /// and keeps the better of the two (the first on a tie). Says why it stopped early, if
+    /// it did.
+    fn finish(&mut self, started: Instant, cancel: &mut dyn FnMut() -> bool) -> Option<StopReason> {
+        if let Some(stop) = self.polish_both(started, cancel).or_else(|| self.fit(started, cancel)) {
+            return Some(stop);
+        }
+        let aside = self.aside.take()?;
+        let done = self.best.replace(aside);
+        self.runner_up = None;
+        let stop = self.polish_both(started, cancel).or_else(|| self.fit(started, cancel));
+        if let Some(done) = done
+            && self.best.as_ref().is_none_or(|b| !ranks_above(b, &done))
+        {
+            self.best = Some(done);
+        }
+        stop
     }
 
     /// Polishes the best build ([`Run::polish`]) and, with `polish_runner_up`, the search's

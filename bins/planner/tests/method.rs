@@ -595,8 +595,9 @@ fn polishing_the_runner_up_too_reaches_a_copy_the_best_alone_does_not() {
     // gen-7's search ends on a build none of whose neighbours beats it; the build it had
     // before is another structure, and polished it becomes the better plan, which recovers
     // all five hidden primitives (three without). Each start has a polish budget of its own.
+    // (Without candidates set aside, which reach that copy too.)
     let g = suite::generated(7);
-    let both = Settings::default();
+    let both = Settings::default().with(|p| p.search_fits = 0);
     let best_only = both.with(|p| p.polish_runner_up = false);
     let (with, w) = solve(&g.synth.scene, &both, &mut || false).unwrap();
     let (without, wo) = solve(&g.synth.scene, &best_only, &mut || false).unwrap();
@@ -609,6 +610,30 @@ fn polishing_the_runner_up_too_reaches_a_copy_the_best_alone_does_not() {
     let recovered = |plan| fidelity(&g.synth, plan, TOLERANCE_M).hidden_recovered;
     assert!(recovered(&with) > recovered(&without), "{} vs {}", recovered(&with), recovered(&without));
     verify(&g.synth.scene, &with, &both).unwrap();
+}
+
+#[test]
+fn a_candidate_set_aside_fitted_to_the_mask_becomes_a_better_copy() {
+    use copycell_planner::fidelity::{TOLERANCE_M, fidelity};
+    // gen-12 hides five primitives. Every build the search places contradicts the image,
+    // its hidden primitives left where the mask shows table; the true structure's builds
+    // more so than the best. Fitted to the mask, one of them beats the best, and polished it
+    // becomes the plan: three of the five hidden primitives recovered, none without.
+    let g = suite::generated(12);
+    let on = Settings::default();
+    let off = on.with(|p| p.search_fits = 0);
+    let (with, w) = solve(&g.synth.scene, &on, &mut || false).unwrap();
+    let (without, wo) = solve(&g.synth.scene, &off, &mut || false).unwrap();
+    assert_eq!(w.stats.rollouts, wo.stats.rollouts, "the search is the same");
+    assert_eq!(w.stats.search_fits, on.planner.search_fits, "{:?}", w.stats);
+    assert_eq!(wo.stats.search_fits, 0);
+    let (wb, wob) = (w.best.unwrap(), wo.best.unwrap());
+    assert!(wb.matches.count() >= wob.matches.count() && wb.contradictions <= wob.contradictions);
+    let fidelity = |plan| fidelity(&g.synth, plan, TOLERANCE_M);
+    let (fw, fwo) = (fidelity(&with), fidelity(&without));
+    assert!(fw.hidden_recovered >= 3 && fwo.hidden_recovered == 0, "{fw:?} vs {fwo:?}");
+    assert!(fw.recovered > fwo.recovered, "{fw:?} vs {fwo:?}");
+    verify(&g.synth.scene, &with, &on).unwrap();
 }
 
 #[test]

@@ -527,6 +527,11 @@ pub struct PlannerSection {
     /// of the two polished plans: the runner-up is often another structure, whose neighbours
     /// the best's do not reach.
     pub polish_runner_up: bool,
+    /// With a foreground mask, fit to it up to this many of the search's candidates that
+    /// match as many detections as the best but contradict the image more (their hidden
+    /// primitives often only out of place), and polish the best that then beats it as well,
+    /// keeping the better of the two plans (0: off).
+    pub search_fits: u64,
     /// Of plans that match as many detections with as few contradictions, the tidier wins:
     /// its stacked primitives nearer the middle of their supports and its matched ones
     /// nearer their detections (summed squares, m²), plus this much for each whole inferred
@@ -579,6 +584,7 @@ impl Default for PlannerSection {
             refine_rollouts: 0,
             polish_moves: 200,
             polish_runner_up: true,
+            search_fits: 10,
             inferred_seen_cost_m2: 1e-3,
             use_foreground_mask: true,
             foreground_cost_m2: 5e-5,
