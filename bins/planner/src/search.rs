@@ -695,14 +695,17 @@ impl<'a> Run<'a> {
     }
 
     /// The work after the search: polishes and fits the best ([`Run::polish_both`],
-    /// [`Run::fit`]), then the candidate set aside ([`Run::set_aside`]) if there is one,
-    /// and keeps the better of the two (the first on a tie). Says why it stopped early, if
+    /// [`Run::fit`]), then the candidate set aside ([`Run::set_aside`]) if there is one that
+    /// matches as many detections, and keeps the better of the two (the first on a tie). Says why it stopped early, if
     /// it did.
     fn finish(&mut self, started: Instant, cancel: &mut dyn FnMut() -> bool) -> Option<StopReason> {
         if let Some(stop) = self.polish_both(started, cancel).or_else(|| self.fit(started, cancel)) {
             return Some(stop);
         }
-        let aside = self.aside.take()?;
+        // One set aside before the search found a plan matching two detections more seldom
+        // catches up with it; the polish claims one open detection at a time.
+        let count = self.best.as_ref().map_or(0, |b| b.matches.count());
+        let aside = self.aside.take().filter(|a| a.matches.count() + 1 >= count)?;
         let done = self.best.replace(aside);
         self.runner_up = None;
         let stop = self.polish_both(started, cancel).or_else(|| self.fit(started, cancel));
