@@ -5,7 +5,7 @@
 //! plan without any stops it (see [`crate::search`]).
 
 use copycell_geometry::WorldBox;
-use copycell_geometry::visibility::visibility;
+use copycell_geometry::visibility::{visibility, visible_at_least};
 use copycell_model::Camera;
 use nalgebra::{Vector2, Vector3};
 
@@ -90,9 +90,9 @@ pub fn hiding_spots(
                         return false;
                     }
                     scene.push(b);
-                    let seen = visibility(camera, &scene, scene.len() - 1, SPOT_SAMPLES).fraction();
+                    let seen = visible_at_least(camera, &scene, scene.len() - 1, SPOT_SAMPLES, limit, true);
                     scene.pop();
-                    seen <= limit
+                    !seen
                 });
                 hides.iter().any(|h| *h)
             });
@@ -163,10 +163,11 @@ pub fn judge(
         if !matched && (inferred_max >= 1.0 || explained_by_outlier(problem, &boxes[p], p)) {
             continue;
         }
-        let seen = visibility(camera, &boxes, p, SAMPLES).fraction();
         if matched {
-            evidence.hidden_detected += usize::from(seen < detected_min);
+            // Only whether it is seen enough counts: most are decided by a few of the rays.
+            evidence.hidden_detected += usize::from(!visible_at_least(camera, &boxes, p, SAMPLES, detected_min, false));
         } else {
+            let seen = visibility(camera, &boxes, p, SAMPLES).fraction();
             evidence.inferred_seen += seen;
             evidence.inferred_in_view += usize::from(seen > inferred_max);
         }

@@ -67,6 +67,54 @@ impl Visibility {
 /// rectangle (clipped to the image) with at most `samples × samples` rays. Only the boxes
 /// whose projection overlaps that rectangle can hide it, so only those are cast against.
 pub fn visibility(camera: &Camera, boxes: &[WorldBox], target: usize, samples: usize) -> Visibility {
+    cast(camera, boxes, target, samples, &mut |_, _| false)
+}
+
+/// Whether the visible fraction of `boxes[target]` that [`visibility`] samples is at least
+/// `threshold` (above it, if `strict`): the same answer, from only as many rays as it takes.
+/// After each column of rays, the fraction is known to lie between what it would be if every
+/// ray left hit the box hidden and if every one hit it in view; once the threshold lies
+/// outside those bounds, the rest are not cast. Most boxes are plainly in view or plainly
+/// hidden, and are decided by a fraction of their rays.
+pub fn visible_at_least(
+    camera: &Camera,
+    boxes: &[WorldBox],
+    target: usize,
+    samples: usize,
+    threshold: f64,
+    strict: bool,
+) -> bool {
+    let passes = |fraction: f64| if strict { fraction > threshold } else { fraction >= threshold };
+    let mut decided = None;
+    let result = cast(camera, boxes, target, samples, &mut |v, left| {
+        let most = (v.covered + left) as f64;
+        if most == 0.0 {
+            return false;
+        }
+        // Rounded division is monotone, so these bound the final fraction as computed too.
+        let (low, high) = (v.seen as f64 / most, (v.seen + left) as f64 / most);
+        decided = if passes(low) {
+            Some(true)
+        } else if !passes(high) {
+            Some(false)
+        } else {
+            None
+        };
+        decided.is_some()
+    });
+    decided.unwrap_or_else(|| passes(result.fraction()))
+}
+
+/// The rays of [`visibility`], column by column (in an order that spreads them over the box
+/// early), until `done` says so: it is asked after each column, with the counts so far and
+/// how many rays are left.
+fn cast(
+    camera: &Camera,
+    boxes: &[WorldBox],
+    target: usize,
+    samples: usize,
+    done: &mut dyn FnMut(&Visibility, usize) -> bool,
+) -> Visibility {
     let Some(rect) = projected_rect(camera, &boxes[target]) else {
         return Visibility { covered: 0, seen: 0 };
     };
@@ -86,8 +134,12 @@ pub fn visibility(camera: &Camera, boxes: &[WorldBox], target: usize, samples: u
         .collect();
     let shape = aabb(&boxes[target]);
     let n = samples.max(1);
+    // Columns by a stride coprime with their count, so that each next one lies far from the
+    // last: every column once.
+    let stride = (1..n).rev().find(|s| gcd(*s, n) == 1 && *s <= n / 2 + 1).unwrap_or(1);
     let mut result = Visibility { covered: 0, seen: 0 };
-    for i in 0..n {
+    for k in 0..n {
+        let i = (k * stride) % n;
         for j in 0..n {
             let u = u0 + (u1 - u0) * (i as f64 + 0.5) / n as f64;
             let v = v0 + (v1 - v0) * (j as f64 + 0.5) / n as f64;
@@ -102,8 +154,15 @@ pub fn visibility(camera: &Camera, boxes: &[WorldBox], target: usize, samples: u
                 result.seen += 1;
             }
         }
+        if done(&result, (n - 1 - k) * n) {
+            break;
+        }
     }
     result
+}
+
+fn gcd(a: usize, b: usize) -> usize {
+    if b == 0 { a } else { gcd(b, a % b) }
 }
 
 /// The pixel rectangle `(u_min, v_min, u_max, v_max)` bounding a box's projection, unclipped;
@@ -155,5 +214,48 @@ mod tests {
         assert!(visibility(&cam, &boxes, 2, 16).fraction() > 0.99);
         let (u, v) = project(&cam, &Point3::new(0.0, 0.0, 0.2)).unwrap();
         assert!((u - 320.0).abs() < 1e-9 && (v - 240.0).abs() < 1e-9);
+    }
+
+    /// Deciding a threshold from some of the rays gives the answer all of them give, at the
+    /// thresholds the planner uses, at the fractions the rays give exactly, and either side.
+    #[test]
+    fn a_threshold_decided_early_is_the_one_every_ray_decides() {
+        let cam = camera();
+        let mut seed = 11u64;
+        let mut next = || {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let (mut between, mut decided) = (0, 0);
+        for _ in 0..200 {
+            let boxes: Vec<WorldBox> = (0..5)
+                .map(|_| {
+                    let center = Vector3::new(-0.15 + 0.3 * next(), -0.1 + 0.3 * next(), 0.05 + 0.2 * next());
+                    WorldBox::new(
+                        center,
+                        Vector3::new(0.01 + 0.04 * next(), 0.01 + 0.04 * next(), 0.01 + 0.04 * next()),
+                    )
+                })
+                .collect();
+            for target in 0..boxes.len() {
+                for samples in [8, 16] {
+                    let whole = visibility(&cam, &boxes, target, samples);
+                    let exact = whole.fraction();
+                    between += usize::from(exact > 0.05 && exact < 0.95);
+                    for threshold in [0.0, 0.2, 0.25, 0.5, exact, 1.0] {
+                        for strict in [false, true] {
+                            let expected = if strict { exact > threshold } else { exact >= threshold };
+                            let early = visible_at_least(&cam, &boxes, target, samples, threshold, strict);
+                            assert_eq!(
+                                early, expected,
+                                "box {target} of {boxes:?}, {samples} rays a side, {threshold}"
+                            );
+                            decided += 1;
+                        }
+                    }
+                }
+            }
+        }
+        assert!(between > 100, "only {between} boxes partly hidden of {decided} decided");
     }
 }
