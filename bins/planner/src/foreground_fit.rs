@@ -99,8 +99,16 @@ impl MaskEvidence {
     pub fn best_spots(&self, boxes: &[WorldBox], p: usize, free: bool, count: usize) -> Vec<Vector2<f64>> {
         let others: Vec<WorldBox> = boxes.iter().enumerate().filter(|&(k, _)| k != p).map(|(_, b)| *b).collect();
         let clear = |b: &WorldBox| others.iter().all(|o| !b.intersects(o, PENETRATION_TOLERANCE));
-        let cover = Coverage::new(self, &others);
         let here = boxes[p];
+        // Only a free box looks beyond its neighbourhood, and needs the whole mask; any
+        // other is scored over the rows its moves can reach.
+        let cover = if free {
+            Coverage::new(self, &others)
+        } else {
+            let reach = LOCAL_REACH_M + 2.0 * COARSE_STEP_M + MOVE_MARGIN_M;
+            let around = WorldBox::new(here.center, here.half + Vector3::new(reach, reach, 0.0));
+            Coverage::over(self, &others, self.silhouette.rect_of(&self.camera, &around).rows)
+        };
         let start = cover.cost(self, &here);
         let reach = Vector2::repeat(LOCAL_REACH_M);
         let mut grid = Vec::new();
@@ -205,16 +213,26 @@ fn moved_to(b: &WorldBox, xy: Vector2<f64>) -> WorldBox {
     WorldBox::new(Vector3::new(xy.x, xy.y, b.center.z), b.half)
 }
 
+/// A little more than a grid point's rounding past its region's edge (m), so that the rows
+/// [`Coverage::over`] holds reach every box the local search scores.
+const MOVE_MARGIN_M: f64 = 0.002;
+
 /// What a set of boxes covers of the mask: the ground to score one more box on.
 #[derive(Clone, Debug)]
 struct Coverage {
-    /// Per row, the cost ([`Coverage::cost`]) of the cells before each column: row `r`'s
-    /// cells `0..c` cost `before[r * (cols + 1) + c]`, so that a run costs two lookups.
+    /// The cells the boxes cover.
+    covered: Foreground,
+    /// The rows `rows.0..rows.1` the tables below hold (all of them, unless
+    /// [`Coverage::over`] was asked for fewer).
+    rows: (u32, u32),
+    /// Per row, the cost ([`Coverage::cost`]) of the cells before each column: row
+    /// `rows.0 + r`'s cells `0..c` cost `before[r * (cols + 1) + c]`, so that a run costs
+    /// two lookups.
     before: Vec<isize>,
     cols: usize,
-    /// How many cells of the structure they leave uncovered in cells `0..c × 0..r`, at
-    /// `open[r * (cols + 1) + c]`: the most a box over a range of cells can gain
-    /// ([`Coverage::best_possible`]).
+    /// How many cells of the structure they leave uncovered in cells `0..c` of rows
+    /// `rows.0..rows.0 + r`, at `open[r * (cols + 1) + c]`: the most a box over a range of
+    /// cells can gain ([`Coverage::best_possible`]).
     open: Vec<isize>,
     /// The cells of the structure they leave unexplained, in groups of at least
     /// [`MIN_SPOT_GAIN`] touching cells (a thinner sliver beside a detected box is its pose's
@@ -223,12 +241,30 @@ struct Coverage {
 }
 
 impl Coverage {
+    /// What `others` cover, over the whole mask, with the unexplained cells
+    /// ([`Coverage::reaching`]).
     fn new(e: &MaskEvidence, others: &[WorldBox]) -> Coverage {
+        let mut cover = Coverage::over(e, others, (0, e.mask.rows));
+        cover.unexplained = match e.mask.without(&cover.covered) {
+            None => Vec::new(),
+            Some(open) => groups(&open, |c, r| c >= 0 && r >= 0 && open.get(c as u32, r as u32))
+                .into_iter()
+                .filter(|g| g.len() >= MIN_SPOT_GAIN)
+                .flatten()
+                .collect(),
+        };
+        cover
+    }
+
+    /// What `others` cover, its tables over rows `rows.0..rows.1` only, and no unexplained
+    /// cells: a box is scored as over the whole mask, quickly within those rows.
+    fn over(e: &MaskEvidence, others: &[WorldBox], rows: (u32, u32)) -> Coverage {
         let covered = e.silhouette.render(&e.camera, others);
         let cols = e.mask.cols as usize;
-        let mut before = Vec::with_capacity((cols + 1) * e.mask.rows as usize);
-        let mut open = vec![0; (cols + 1) * (e.mask.rows as usize + 1)];
-        for row in 0..e.mask.rows {
+        let height = rows.1.saturating_sub(rows.0) as usize;
+        let mut before = Vec::with_capacity((cols + 1) * height);
+        let mut open = vec![0; (cols + 1) * (height + 1)];
+        for (r, row) in (rows.0..rows.1).enumerate() {
             let mut sum = 0;
             let mut in_row = 0;
             before.push(sum);
@@ -238,19 +274,16 @@ impl Coverage {
                     in_row += isize::from(e.mask.get(col, row));
                 }
                 before.push(sum);
-                let at = (row as usize + 1) * (cols + 1) + col as usize + 1;
+                let at = (r + 1) * (cols + 1) + col as usize + 1;
                 open[at] = open[at - cols - 1] + in_row;
             }
         }
-        let unexplained = match e.mask.without(&covered) {
-            None => Vec::new(),
-            Some(open) => groups(&open, |c, r| c >= 0 && r >= 0 && open.get(c as u32, r as u32))
-                .into_iter()
-                .filter(|g| g.len() >= MIN_SPOT_GAIN)
-                .flatten()
-                .collect(),
-        };
-        Coverage { before, cols, open, unexplained }
+        Coverage { covered, rows, before, cols, open, unexplained: Vec::new() }
+    }
+
+    /// Whether the tables hold rows `rows.0..rows.1`.
+    fn holds(&self, rows: (u32, u32)) -> bool {
+        self.rows.0 <= rows.0 && rows.1 <= self.rows.1
     }
 
     /// The least [`Coverage::cost`] box `b` could have: every uncovered cell of the structure
@@ -260,7 +293,10 @@ impl Coverage {
         if r.is_empty() {
             return 0;
         }
-        let at = |c: u32, row: u32| self.open[row as usize * (self.cols + 1) + c as usize];
+        if !self.holds(r.rows) {
+            return isize::MIN;
+        }
+        let at = |c: u32, row: u32| self.open[(row - self.rows.0) as usize * (self.cols + 1) + c as usize];
         -(at(r.cols.1, r.rows.1) - at(r.cols.0, r.rows.1) - at(r.cols.1, r.rows.0) + at(r.cols.0, r.rows.0))
     }
 
@@ -269,8 +305,17 @@ impl Coverage {
     fn cost(&self, e: &MaskEvidence, b: &WorldBox) -> isize {
         let mut c = 0;
         e.silhouette.runs(&e.camera, b, |row, first, last| {
-            let at = row as usize * (self.cols + 1);
-            c += self.before[at + last as usize + 1] - self.before[at + first as usize];
+            if self.holds((row, row + 1)) {
+                let at = (row - self.rows.0) as usize * (self.cols + 1);
+                c += self.before[at + last as usize + 1] - self.before[at + first as usize];
+            } else {
+                // A row the tables do not hold, cell by cell.
+                for col in first..=last {
+                    if !self.covered.get(col, row) {
+                        c += if e.mask.get(col, row) { -1 } else { 1 };
+                    }
+                }
+            }
         });
         c
     }
@@ -385,6 +430,33 @@ mod tests {
         let blank = Foreground::for_camera(&camera, 4).unwrap();
         let mask = Silhouette::new(&camera, &blank).render(&camera, &[wall, brick]);
         (wall, brick, MaskEvidence::new(&camera, &mask, Vector2::new(0.5, 0.0)))
+    }
+
+    /// Tables over some rows score a box as the tables over all of them do, within those
+    /// rows and beyond, and bound it alike where they can.
+    #[test]
+    fn a_coverage_over_some_rows_scores_as_one_over_all() {
+        let (wall, brick, evidence) = wall_and_brick();
+        let whole = Coverage::new(&evidence, &[wall]);
+        let around = WorldBox::new(brick.center, brick.half + Vector3::new(0.03, 0.03, 0.0));
+        let rows = evidence.silhouette.rect_of(&evidence.camera, &around).rows;
+        assert!(rows.1 - rows.0 < evidence.mask.rows / 2, "{rows:?}");
+        let part = Coverage::over(&evidence, &[wall], rows);
+        let (mut inside, mut beyond) = (0, 0);
+        for i in -8..=8 {
+            for j in -8..=8 {
+                let moved = moved_to(&brick, brick.center.xy() + Vector2::new(i as f64, j as f64) * 0.01);
+                assert_eq!(part.cost(&evidence, &moved), whole.cost(&evidence, &moved), "{moved:?}");
+                let bound = part.best_possible(&evidence, &moved);
+                if bound == isize::MIN {
+                    beyond += 1;
+                } else {
+                    assert_eq!(bound, whole.best_possible(&evidence, &moved), "{moved:?}");
+                    inside += 1;
+                }
+            }
+        }
+        assert!(inside > 20 && beyond > 20, "{inside} within the rows, {beyond} beyond");
     }
 
     /// A primitive the plan leaves out shows as a solid patch of disagreement; one a few
