@@ -696,8 +696,8 @@ impl<'a> Run<'a> {
 
     /// The work after the search: polishes and fits the best ([`Run::polish_both`],
     /// [`Run::fit`]), then the candidate set aside ([`Run::set_aside`]) if there is one that
-    /// matches as many detections, and keeps the better of the two (the first on a tie). Says why it stopped early, if
-    /// it did.
+    /// matches at most one detection fewer, and keeps the better of the two (the first on a
+    /// tie). Says why it stopped early, if it did.
     fn finish(&mut self, started: Instant, cancel: &mut dyn FnMut() -> bool) -> Option<StopReason> {
         if let Some(stop) = self.polish_both(started, cancel).or_else(|| self.fit(started, cancel)) {
             return Some(stop);
