@@ -213,6 +213,16 @@ fn moved_to(b: &WorldBox, xy: Vector2<f64>) -> WorldBox {
     WorldBox::new(Vector3::new(xy.x, xy.y, b.center.z), b.half)
 }
 
+/// What one more box covering cell `(col, row)` changes of the disagreement, the cells
+/// `covered` being explained already: −1 on the structure, +1 on the table, 0 if covered.
+fn weight(e: &MaskEvidence, covered: &Foreground, col: u32, row: u32) -> isize {
+    match (covered.get(col, row), e.mask.get(col, row)) {
+        (true, _) => 0,
+        (false, true) => -1,
+        (false, false) => 1,
+    }
+}
+
 /// A little more than a grid point's rounding past its region's edge (m), so that the rows
 /// [`Coverage::over`] holds reach every box the local search scores.
 const MOVE_MARGIN_M: f64 = 0.002;
@@ -269,10 +279,9 @@ impl Coverage {
             let mut in_row = 0;
             before.push(sum);
             for col in 0..e.mask.cols {
-                if !covered.get(col, row) {
-                    sum += if e.mask.get(col, row) { -1 } else { 1 };
-                    in_row += isize::from(e.mask.get(col, row));
-                }
+                let w = weight(e, &covered, col, row);
+                sum += w;
+                in_row += isize::from(w < 0);
                 before.push(sum);
                 let at = (r + 1) * (cols + 1) + col as usize + 1;
                 open[at] = open[at - cols - 1] + in_row;
@@ -310,11 +319,7 @@ impl Coverage {
                 c += self.before[at + last as usize + 1] - self.before[at + first as usize];
             } else {
                 // A row the tables do not hold, cell by cell.
-                for col in first..=last {
-                    if !self.covered.get(col, row) {
-                        c += if e.mask.get(col, row) { -1 } else { 1 };
-                    }
-                }
+                c += (first..=last).map(|col| weight(e, &self.covered, col, row)).sum::<isize>();
             }
         });
         c

@@ -28,6 +28,7 @@ use rand::rngs::SmallRng;
 use rand::{Rng, SeedableRng};
 
 use crate::evidence;
+use crate::foreground_fit::Judgement;
 use crate::polish;
 use crate::positions::{self, Goal, Placement, PlacementError, Rigour, place_towards};
 use crate::problem::Problem;
@@ -82,13 +83,27 @@ impl Candidate {
         matches: Matches,
         off_centre: OffCentre,
     ) -> Candidate {
+        let masked = problem.mask.as_ref().map(|mask| mask.judge(&placement.world_boxes(problem, &state)));
+        Candidate::judged_with(problem, settings, state, placement, matches, off_centre, masked)
+    }
+
+    /// [`Candidate::judged`], with what the mask says of it already known (`None` without a
+    /// mask).
+    fn judged_with(
+        problem: &Problem,
+        settings: &Settings,
+        state: State,
+        placement: Placement,
+        matches: Matches,
+        off_centre: OffCentre,
+        masked: Option<Judgement>,
+    ) -> Candidate {
         let p = &settings.planner;
         let seen = evidence::judge(problem, &state, &placement, p.inferred_visible_max, p.detected_visible_min);
         let mut untidiness = untidiness(&off_centre, &matches) + p.inferred_seen_cost_m2 * seen.inferred_seen;
         let mut disagreement = 0;
         let mut contradictions = seen.contradictions();
-        if let Some(mask) = &problem.mask {
-            let judged = mask.judge(&placement.world_boxes(problem, &state));
+        if let Some(judged) = masked {
             disagreement = judged.disagreement;
             // The mask says whether an inferred primitive in plain view is there: where it
             // shows the structure, the estimator missed one; where it shows table, the
@@ -672,9 +687,9 @@ impl<'a> Run<'a> {
     /// primitives out of place. If, fitted, it beats the best and stands, it is set aside
     /// (the best of such) and polished when the search stops ([`Run::finish`]). It does not
     /// become the best: made the best, it stopped the search sooner, and the copies were
-    /// worse (seeds 0 to 5 of the generated suite, 20 fits: 46.3 hidden primitives recovered
-    /// of 84, against 48.2 without, and 49.5 set aside). Set aside but not polished, it
-    /// gained nothing (48.2).
+    /// worse (seeds 0 to 5 of the generated suite: 46.3 hidden primitives recovered of 84
+    /// with 20 fits, against 48.2 without; set aside, 49.3 with 10 fits and 49.5 with 30).
+    /// Set aside but not polished, it gained nothing (48.2).
     fn set_aside(&mut self, candidate: Candidate) {
         let worth = self.problem.mask.is_some()
             && self.stats.search_fits < self.settings.planner.search_fits
@@ -833,12 +848,13 @@ impl Run<'_> {
                     };
                     // The mask first: most spots agree with it no better, and the camera's
                     // ray casts need not be paid for them.
-                    let disagreement = mask.judge(&placement.world_boxes(problem, &built)).disagreement;
-                    if matches.count() < current.matches.count() || disagreement >= current.disagreement {
+                    let masked = mask.judge(&placement.world_boxes(problem, &built));
+                    if matches.count() < current.matches.count() || masked.disagreement >= current.disagreement {
                         continue;
                     }
                     let off_centre = OffCentre::of(&built, &placement);
-                    let candidate = Candidate::judged(problem, settings, built, placement, matches, off_centre);
+                    let candidate =
+                        Candidate::judged_with(problem, settings, built, placement, matches, off_centre, Some(masked));
                     if candidate.contradictions > current.contradictions {
                         continue;
                     }

@@ -344,9 +344,9 @@ fn split(first: &Contact, second: &Contact, centre: &Vector2<f64>) -> Option<(f6
 }
 
 /// How far outside a contact (already shrunk by the margin) a load's centre may fall and
-/// still count as inside it (m). The
-/// position QP puts centres of mass on the margin's edge, and rounding lands them 1e-17 m
-/// either side; a nanometre is nothing beside a millimetres' margin.
+/// still count as inside it (m). The position QP puts centres of mass on the margin's edge,
+/// and rounding lands them 1e-17 m either side; a nanometre is nothing beside a margin of
+/// millimetres.
 const EDGE_TOLERANCE_M: f64 = 1e-9;
 
 /// Whether contact forces within the friction cones hold every member body in equilibrium:

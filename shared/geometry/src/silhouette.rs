@@ -12,7 +12,7 @@
 use copycell_model::{Camera, Foreground};
 use nalgebra::{IsometryMatrix3, Point3, Vector3};
 
-use crate::visibility::{pixel_ray, project_from, projected_rect};
+use crate::visibility::{bounds, pixel_ray, projected_corners, projected_rect_from};
 use crate::world_box::WorldBox;
 
 /// The rays of one camera's mask grid.
@@ -95,7 +95,7 @@ impl Silhouette {
     /// The cells whose centre may fall in `b`'s projection (a cell's worth wider each way);
     /// the whole grid when a corner lies behind the camera.
     pub fn rect_of(&self, camera: &Camera, b: &WorldBox) -> CellRect {
-        self.rect_around(projected_rect(camera, b))
+        self.rect_around(projected_rect_from(camera, &self.camera_from_world, b))
     }
 
     /// [`Silhouette::rect_of`] for a box projected to `projected` (`None`: not wholly in front).
@@ -177,32 +177,28 @@ impl Silhouette {
     }
 }
 
-/// A box's twelve edges in the image, each from its lower `v` to its higher, for finding
-/// where a row's line crosses them.
+/// One of a box's edges in the image, from its end of lower `v` to its end of higher.
+#[derive(Clone, Copy, Default)]
+struct Edge {
+    lo: (f64, f64),
+    hi: (f64, f64),
+    /// `du/dv` (0 for an edge along a row).
+    slope: f64,
+}
+
+/// A box's twelve edges in the image, for finding where a row's line crosses them.
 struct Edges {
-    /// Per edge: the lower end's `(u, v)`, the higher end's `v`, and `du/dv` (0 for an edge
-    /// along the row).
-    edges: [((f64, f64), f64, f64); 12],
+    edges: [Edge; 12],
     /// The corners' bounding rectangle `(u_min, v_min, u_max, v_max)`.
     bounds: (f64, f64, f64, f64),
-    /// The edges along a row: both ends' `u`, for a line through them.
-    flat: [(f64, f64); 12],
 }
 
 impl Edges {
     /// `b`'s edges in `camera`'s image (`camera_from_world`, its pose inverted), `None` if
     /// a corner lies behind the camera.
     fn of(camera: &Camera, camera_from_world: &IsometryMatrix3<f64>, b: &WorldBox) -> Option<Edges> {
-        let mut corners = [(0.0, 0.0); 8];
-        let mut bounds = (f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY);
-        for (i, corner) in corners.iter_mut().enumerate() {
-            let sign = |bit: usize| if i & bit == 0 { -1.0 } else { 1.0 };
-            let p = b.center + Vector3::new(sign(1) * b.half.x, sign(2) * b.half.y, sign(4) * b.half.z);
-            *corner = project_from(camera, camera_from_world, &p.into())?;
-            bounds = (bounds.0.min(corner.0), bounds.1.min(corner.1), bounds.2.max(corner.0), bounds.3.max(corner.1));
-        }
-        let mut edges = [((0.0, 0.0), 0.0, 0.0); 12];
-        let mut flat = [(0.0, 0.0); 12];
+        let corners = projected_corners(camera, camera_from_world, b)?;
+        let mut edges = [Edge::default(); 12];
         let mut k = 0;
         for i in 0..8 {
             for bit in [1, 2, 4] {
@@ -212,26 +208,25 @@ impl Edges {
                 let (p, q) = (corners[i], corners[i | bit]);
                 let (lo, hi) = if p.1 <= q.1 { (p, q) } else { (q, p) };
                 let slope = if hi.1 > lo.1 { (hi.0 - lo.0) / (hi.1 - lo.1) } else { 0.0 };
-                edges[k] = (lo, hi.1, slope);
-                flat[k] = (lo.0, hi.0);
+                edges[k] = Edge { lo, hi, slope };
                 k += 1;
             }
         }
-        Some(Edges { edges, bounds, flat })
+        Some(Edges { edges, bounds: bounds(&corners) })
     }
 
     /// Where the hull meets the line of pixels at `v`: its lowest and highest `u`.
     fn span(&self, v: f64) -> Option<(f64, f64)> {
         let (mut u0, mut u1) = (f64::INFINITY, f64::NEG_INFINITY);
-        for (((lo_u, lo_v), hi_v, slope), (a, b)) in self.edges.iter().zip(&self.flat) {
-            if v < *lo_v || v > *hi_v {
+        for &Edge { lo: (lo_u, lo_v), hi: (hi_u, hi_v), slope } in &self.edges {
+            if v < lo_v || v > hi_v {
                 continue;
             }
             if hi_v > lo_v {
                 let u = lo_u + (v - lo_v) * slope;
                 (u0, u1) = (u0.min(u), u1.max(u));
             } else {
-                (u0, u1) = (u0.min(a.min(*b)), u1.max(a.max(*b)));
+                (u0, u1) = (u0.min(lo_u.min(hi_u)), u1.max(lo_u.max(hi_u)));
             }
         }
         (u0 <= u1).then_some((u0, u1))

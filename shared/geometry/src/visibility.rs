@@ -115,7 +115,8 @@ fn cast(
     samples: usize,
     done: &mut dyn FnMut(&Visibility, usize) -> bool,
 ) -> Visibility {
-    let Some(rect) = projected_rect(camera, &boxes[target]) else {
+    let camera_from_world = camera.t_world_camera.inverse();
+    let Some(rect) = projected_rect_from(camera, &camera_from_world, &boxes[target]) else {
         return Visibility { covered: 0, seen: 0 };
     };
     let (w, h) = (camera.width as f64, camera.height as f64);
@@ -129,7 +130,7 @@ fn cast(
     let occluders: Vec<(usize, Aabb)> = boxes
         .iter()
         .enumerate()
-        .filter(|&(k, b)| k != target && projected_rect(camera, b).is_none_or(overlaps))
+        .filter(|&(k, b)| k != target && projected_rect_from(camera, &camera_from_world, b).is_none_or(overlaps))
         .map(|(k, b)| (k, aabb(b)))
         .collect();
     let shape = aabb(&boxes[target]);
@@ -168,15 +169,38 @@ fn gcd(a: usize, b: usize) -> usize {
 /// The pixel rectangle `(u_min, v_min, u_max, v_max)` bounding a box's projection, unclipped;
 /// `None` if a corner lies behind the camera.
 pub fn projected_rect(camera: &Camera, b: &WorldBox) -> Option<(f64, f64, f64, f64)> {
-    let camera_from_world = camera.t_world_camera.inverse();
-    let mut r = (f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY);
-    for corner in 0..8 {
-        let sign = |bit: usize| if corner & bit == 0 { -1.0 } else { 1.0 };
+    projected_rect_from(camera, &camera.t_world_camera.inverse(), b)
+}
+
+/// [`projected_rect`] with the camera's pose already inverted.
+pub fn projected_rect_from(
+    camera: &Camera,
+    camera_from_world: &IsometryMatrix3<f64>,
+    b: &WorldBox,
+) -> Option<(f64, f64, f64, f64)> {
+    Some(bounds(&projected_corners(camera, camera_from_world, b)?))
+}
+
+/// The pixels a box's eight corners project to (corner `i` on the high side of x, y and z
+/// where bits 1, 2 and 4 of `i` are set), `None` if one lies behind the camera.
+pub fn projected_corners(
+    camera: &Camera,
+    camera_from_world: &IsometryMatrix3<f64>,
+    b: &WorldBox,
+) -> Option<[(f64, f64); 8]> {
+    let mut corners = [(0.0, 0.0); 8];
+    for (i, corner) in corners.iter_mut().enumerate() {
+        let sign = |bit: usize| if i & bit == 0 { -1.0 } else { 1.0 };
         let p = b.center + Vector3::new(sign(1) * b.half.x, sign(2) * b.half.y, sign(4) * b.half.z);
-        let (u, v) = project_from(camera, &camera_from_world, &p.into())?;
-        r = (r.0.min(u), r.1.min(v), r.2.max(u), r.3.max(v));
+        *corner = project_from(camera, camera_from_world, &p.into())?;
     }
-    Some(r)
+    Some(corners)
+}
+
+/// The rectangle `(u_min, v_min, u_max, v_max)` bounding some pixels.
+pub fn bounds(pixels: &[(f64, f64)]) -> (f64, f64, f64, f64) {
+    let start = (f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY);
+    pixels.iter().fold(start, |r, &(u, v)| (r.0.min(u), r.1.min(v), r.2.max(u), r.3.max(v)))
 }
 
 /// A box as parry3d's axis-aligned bounding box, which it is: the world frame's rays are
