@@ -177,6 +177,50 @@ pub struct BenchOptions {
     pub seeds: u64,
     pub generated: usize,
     pub ablations: bool,
+    /// How many planner seeds the generated suite's copy is measured over (the configured
+    /// seed and the ones after it); 1 measures the configured seed only.
+    pub suite_seeds: u64,
+}
+
+/// What a configuration's runs over the generated suite add up to.
+struct SuiteTotals {
+    successes: usize,
+    fidelity: f64,
+    hidden: usize,
+    hidden_total: usize,
+    median_ms: f64,
+    slowest_ms: f64,
+}
+
+impl SuiteTotals {
+    fn of(runs: &[Run]) -> SuiteTotals {
+        let fid: Vec<f64> = runs.iter().map(|r| r.fidelity.copy()).collect();
+        let (hidden, hidden_total) =
+            runs.iter().fold((0, 0), |(a, b), r| (a + r.fidelity.hidden_recovered, b + r.fidelity.hidden_total));
+        let times: Vec<f64> = runs.iter().map(|r| r.time_ms).collect();
+        SuiteTotals {
+            successes: runs.iter().filter(|r| r.success).count(),
+            fidelity: mean_std(&fid).0,
+            hidden,
+            hidden_total,
+            median_ms: median(&times),
+            slowest_ms: times.iter().copied().fold(0.0, f64::max),
+        }
+    }
+
+    /// Its cells: success, copy fidelity, hidden recovered, median and slowest ms.
+    fn cells(&self, scenes: usize) -> String {
+        format!(
+            "{}/{scenes} | {:.3} | {}/{} ({:.0} %) | {:.1} | {:.0}",
+            self.successes,
+            self.fidelity,
+            self.hidden,
+            self.hidden_total,
+            100.0 * self.hidden as f64 / self.hidden_total.max(1) as f64,
+            self.median_ms,
+            self.slowest_ms
+        )
+    }
 }
 
 /// Runs the benchmark and returns the tables as text.
@@ -366,20 +410,7 @@ pub fn bench(options: &BenchOptions, base: &Settings) -> String {
             ("off: neither camera nor mask", &blind_runs),
         ];
         for (name, runs) in rows {
-            let fid: Vec<f64> = runs.iter().map(|r| r.fidelity.copy()).collect();
-            let (hidden, hidden_total) =
-                runs.iter().fold((0, 0), |(a, b), r| (a + r.fidelity.hidden_recovered, b + r.fidelity.hidden_total));
-            let times: Vec<f64> = runs.iter().map(|r| r.time_ms).collect();
-            let _ = writeln!(
-                out,
-                "| {name} | {}/{} | {:.3} | {hidden}/{hidden_total} ({:.0} %) | {:.1} | {:.0} |",
-                runs.iter().filter(|r| r.success).count(),
-                runs.len(),
-                mean_std(&fid).0,
-                100.0 * hidden as f64 / hidden_total.max(1) as f64,
-                median(&times),
-                times.iter().copied().fold(0.0, f64::max)
-            );
+            let _ = writeln!(out, "| {name} | {} |", SuiteTotals::of(runs).cells(runs.len()));
         }
         // The ceiling: the true build, placed (and fitted to the mask) as this planner
         // places any build, with and without the mask.
@@ -409,6 +440,9 @@ pub fn bench(options: &BenchOptions, base: &Settings) -> String {
                 );
             }
         }
+        if options.suite_seeds > 1 {
+            out += &over_seeds(options, base, runs);
+        }
         if base.planner.palm_clearance {
             let fingers_only = base.with(|p| p.palm_clearance = false);
             let ok = (0..options.generated).filter(|&k| run_one(&suite::generated(k), &fingers_only).success).count();
@@ -419,5 +453,45 @@ pub fn bench(options: &BenchOptions, base: &Settings) -> String {
             );
         }
     }
+    out
+}
+
+/// The default configuration's copy of the generated suite over `options.suite_seeds`
+/// planner seeds: the scenes are the same for every seed, only the search's generator
+/// differs, so the spread says how much a copy owes to one seed's luck. `first` holds the
+/// configured seed's runs, measured already.
+fn over_seeds(options: &BenchOptions, base: &Settings, first: Vec<Run>) -> String {
+    let mut out = String::new();
+    let seed = base.planner.seed;
+    let last = seed + options.suite_seeds - 1;
+    let _ = writeln!(out, "\n### The same, over planner seeds {seed} to {last} (camera and mask, the default)\n");
+    let _ = writeln!(
+        out,
+        "| seed | success | copy fidelity, mean | hidden recovered | median ms | slowest ms |\n|---|---|---|---|---|---|"
+    );
+    let mut totals = Vec::new();
+    let mut runs = first;
+    for s in seed..=last {
+        if s != seed {
+            let seeded = base.seeded(s);
+            runs = (0..options.generated).map(|k| run_one(&suite::generated(k), &seeded)).collect();
+        }
+        let t = SuiteTotals::of(&runs);
+        let _ = writeln!(out, "| {s} | {} |", t.cells(runs.len()));
+        totals.push(t);
+    }
+    let n = totals.len().max(1) as f64;
+    let mean = |f: &dyn Fn(&SuiteTotals) -> f64| totals.iter().map(f).sum::<f64>() / n;
+    let (hidden, hidden_total) = (mean(&|t| t.hidden as f64), mean(&|t| t.hidden_total as f64));
+    let _ = writeln!(
+        out,
+        "| mean | {:.1}/{} | {:.3} | {hidden:.1}/{hidden_total:.0} ({:.0} %) | {:.1} | {:.0} |",
+        mean(&|t| t.successes as f64),
+        options.generated,
+        mean(&|t| t.fidelity),
+        100.0 * hidden / hidden_total.max(1.0),
+        mean(&|t| t.median_ms),
+        mean(&|t| t.slowest_ms)
+    );
     out
 }

@@ -137,6 +137,10 @@ enum Command {
         /// Skip the ablation tables.
         #[arg(long)]
         no_ablations: bool,
+        /// Measure the generated suite's copy over this many planner seeds (the configured
+        /// one and those after it), not only the configured one.
+        #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..))]
+        suite_seeds: u64,
         #[command(flatten)]
         search: SearchArgs,
     },
@@ -251,13 +255,18 @@ fn main() -> ExitCode {
                 }
             }
         }
-        Command::Bench { seeds, generated, no_ablations, search } => {
+        Command::Bench { seeds, generated, no_ablations, suite_seeds, search } => {
             init_logging("planner", "warn");
             let settings = match settings(&search) {
                 Ok(s) => s,
                 Err(code) => return code,
             };
-            let options = BenchOptions { seeds, generated: generated.min(suite::GENERATED), ablations: !no_ablations };
+            let options = BenchOptions {
+                seeds,
+                generated: generated.min(suite::GENERATED),
+                ablations: !no_ablations,
+                suite_seeds,
+            };
             print!("{}", bench(&options, &settings));
             ExitCode::from(exit::OK)
         }
