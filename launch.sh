@@ -47,7 +47,10 @@ if ! command -v cargo >/dev/null; then
   exit 1
 fi
 echo "[launch] building the release binaries (a no-op when up to date)…"
-cargo build --release --workspace --quiet
+# With the features the README's test command builds, so that running one after the other
+# reuses every artefact instead of rebuilding the planner and all that depends on it (the
+# `physics` feature only adds the rapier check of `planner bench` and the tests).
+cargo build --release --workspace --quiet --features copycell-planner/physics
 
 # Cargo puts the binaries under CARGO_TARGET_DIR when it is set (relative to this folder).
 exec "${CARGO_TARGET_DIR:-target}/release/copycell" up --config "$config" --scene "$scene" "${args[@]}"
