@@ -10,6 +10,9 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
+mod mock_ur;
+pub use mock_ur::{ControllerPorts, start_mock_ur};
+
 use copycell_config::CellConfig;
 use copycell_transport::testing::unique_prefix;
 use copycell_transport::{CellNode, IceoryxConfig, SignalHandling, cleanup, iceoryx2_config};

@@ -9,11 +9,10 @@
 #![allow(clippy::unwrap_used)] // a test that cannot unwrap has failed
 
 use std::io::{BufRead, BufReader, Read, Write};
-use std::net::{TcpListener, TcpStream};
-use std::process::Stdio;
+use std::net::TcpStream;
 use std::time::{Duration, Instant};
 
-use cell_harness::{TestCell, is_alive, wait_for};
+use cell_harness::{ControllerPorts, TestCell, start_mock_ur, wait_for};
 use copycell_kinematics::{Arm, Joints, to_ur_pose};
 use copycell_rtde::{Framer, FromController, Recipe, ToController, Value, WireType};
 use copycell_ur_text::robotiq::pos_of;
@@ -29,41 +28,14 @@ struct MockUr {
 }
 
 impl MockUr {
-    /// Starts mock-ur on four free ports of the cell's loopback address. A port found free
-    /// may be taken by another test before mock-ur binds it, and then mock-ur exits: the
-    /// start is tried again, on other ports, up to three times.
+    /// Starts mock-ur on four free ports of a new cell's loopback address
+    /// ([`start_mock_ur`]).
     fn start(args: &[&str]) -> MockUr {
-        for attempt in 1..=3 {
-            let mut cell = TestCell::new();
-            let host = cell.config.robot.host.clone();
-            // Four distinct ports: each listener is held until all four are chosen.
-            let listeners: Vec<TcpListener> = (0..4).map(|_| TcpListener::bind((host.as_str(), 0)).unwrap()).collect();
-            let ports: Vec<u16> = listeners.iter().map(|l| l.local_addr().unwrap().port()).collect();
-            drop(listeners);
-            let (rtde, script, dashboard, gripper) = (ports[0], ports[1], ports[2], ports[3]);
-            let mut cmd = cell.command("mock-ur");
-            cmd.args(["run", "--config"]).arg(&cell.config_path);
-            for (flag, port) in [
-                ("--rtde-port", rtde),
-                ("--script-port", script),
-                ("--dashboard-port", dashboard),
-                ("--gripper-port", gripper),
-            ] {
-                cmd.args([flag, &port.to_string()]);
-            }
-            cmd.args(args).stderr(Stdio::null());
-            let pid = cell.spawn(cmd);
-            // The gripper socket is bound last: once it answers, every socket does.
-            let deadline = Instant::now() + Duration::from_secs(20);
-            while is_alive(pid) && Instant::now() < deadline {
-                if TcpStream::connect((host.as_str(), gripper)).is_ok() {
-                    return MockUr { cell, host, rtde, script, dashboard, gripper };
-                }
-                std::thread::sleep(Duration::from_millis(10));
-            }
-            eprintln!("mock-ur did not listen (attempt {attempt} of 3, alive: {})", is_alive(pid));
-        }
-        panic!("mock-ur did not listen in three attempts");
+        let mut cell = TestCell::new();
+        let host = cell.config.robot.host.clone();
+        let (_, ports) = start_mock_ur(&mut cell, args);
+        let ControllerPorts { rtde, script, dashboard, gripper } = ports;
+        MockUr { cell, host, rtde, script, dashboard, gripper }
     }
 
     fn connect(&self, port: u16) -> TcpStream {

@@ -7,11 +7,10 @@
 //! connection, and the gripper on the Robotiq socket and on a tool output.
 #![allow(clippy::unwrap_used)] // a test that cannot unwrap has failed
 
-use std::net::{TcpListener, TcpStream};
-use std::process::Stdio;
+use std::net::TcpStream;
 use std::time::{Duration, Instant};
 
-use cell_harness::{TestCell, Tweaks, is_alive, wait_for};
+use cell_harness::{ControllerPorts, TestCell, Tweaks, is_alive, start_mock_ur, wait_for};
 use copycell_kinematics::Arm;
 use copycell_messages::{RobotCommandMsg, RobotStateMsg};
 use copycell_model::{
@@ -37,18 +36,10 @@ struct Rig {
     node: CellNode,
     commands: Publisher<RobotCommandMsg>,
     states: Subscriber<RobotStateMsg>,
-    ports: Ports,
+    ports: ControllerPorts,
     mock: u32,
     bridge: u32,
     next_id: u64,
-}
-
-#[derive(Clone, Copy)]
-struct Ports {
-    rtde: u16,
-    dashboard: u16,
-    script: u16,
-    gripper: u16,
 }
 
 impl Rig {
@@ -60,40 +51,20 @@ impl Rig {
     /// The same with `[robot]` lines of the test's own.
     fn with(robot: &[&str], mock_args: &[&str]) -> Rig {
         let robot = robot.iter().map(|l| l.to_string()).collect();
-        let cell = TestCell::with(Tweaks { robot, ..Tweaks::default() });
-        let host = cell.config.robot.host.clone();
-        let free = || TcpListener::bind((host.as_str(), 0)).unwrap().local_addr().unwrap().port();
-        let ports = Ports { rtde: free(), dashboard: free(), script: free(), gripper: free() };
+        let mut cell = TestCell::with(Tweaks { robot, ..Tweaks::default() });
+        let (mock, ports) = start_mock_ur(&mut cell, mock_args);
         let node = cell.node("test");
         let commands = node.publisher(&ROBOT_COMMAND).unwrap();
         let states = node.subscriber(&ROBOT_STATE).unwrap();
-        let mut rig = Rig { cell, node, commands, states, ports, mock: 0, bridge: 0, next_id: 0 };
-        let mut cmd = rig.cell.command("mock-ur");
-        cmd.args(["run", "--config"]).arg(&rig.cell.config_path).args(rig.port_args()).args(mock_args);
-        cmd.stderr(Stdio::null());
-        rig.mock = rig.cell.spawn(cmd);
-        wait_for(Duration::from_secs(10), "mock-ur listening", || TcpStream::connect((host.as_str(), ports.rtde)).ok());
+        let mut rig = Rig { cell, node, commands, states, ports, mock, bridge: 0, next_id: 0 };
         rig.start_bridge();
         rig.wait_state(Duration::from_secs(10), "the program playing", |s| s.program_running);
         rig
     }
 
-    fn port_args(&self) -> Vec<String> {
-        let p = self.ports;
-        [
-            ("--rtde-port", p.rtde),
-            ("--dashboard-port", p.dashboard),
-            ("--script-port", p.script),
-            ("--gripper-port", p.gripper),
-        ]
-        .iter()
-        .flat_map(|(flag, port)| [flag.to_string(), port.to_string()])
-        .collect()
-    }
-
     fn start_bridge(&mut self) {
         let mut cmd = self.cell.command("ur-bridge");
-        cmd.args(["run", "--config"]).arg(&self.cell.config_path).args(self.port_args());
+        cmd.args(["run", "--config"]).arg(&self.cell.config_path).args(self.ports.args());
         self.bridge = self.cell.spawn(cmd);
     }
 

@@ -4,32 +4,17 @@
 //! figures are the benchmark's (`ur-bridge`'s `jitter` bench).
 #![allow(clippy::unwrap_used)] // a test that cannot unwrap has failed
 
-use std::net::{TcpListener, TcpStream};
 use std::process::Stdio;
 use std::time::{Duration, Instant};
 
-use cell_harness::{TestCell, wait_for};
+use cell_harness::{TestCell, start_mock_ur, wait_for};
 use copycell_transport::channels::ROBOT_STATE;
 
 fn rate(e_series: bool) -> f64 {
     let mut cell = TestCell::new();
-    let host = cell.config.robot.host.clone();
-    let free = || TcpListener::bind((host.as_str(), 0)).unwrap().local_addr().unwrap().port().to_string();
-    let ports: Vec<String> = ["--rtde-port", "--dashboard-port", "--script-port", "--gripper-port"]
-        .iter()
-        .flat_map(|flag| [flag.to_string(), free()])
-        .collect();
-    let mut cmd = cell.command("mock-ur");
-    cmd.args(["run", "--config"]).arg(&cell.config_path).args(&ports).stderr(Stdio::null());
-    if e_series {
-        cmd.arg("--e-series");
-    }
-    cell.spawn(cmd);
-    wait_for(Duration::from_secs(10), "mock-ur", || {
-        TcpStream::connect((host.as_str(), ports[1].parse::<u16>().unwrap())).ok()
-    });
+    let (_, ports) = start_mock_ur(&mut cell, if e_series { &["--e-series"] } else { &[] });
     let mut cmd = cell.command("ur-bridge");
-    cmd.args(["run", "--config"]).arg(&cell.config_path).args(&ports).stderr(Stdio::null());
+    cmd.args(["run", "--config"]).arg(&cell.config_path).args(ports.args()).stderr(Stdio::null());
     cell.spawn(cmd);
     let node = cell.node("test");
     let states = node.subscriber(&ROBOT_STATE).unwrap();

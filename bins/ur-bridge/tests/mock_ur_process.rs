@@ -4,11 +4,10 @@
 #![allow(clippy::unwrap_used)] // a test that cannot unwrap has failed
 
 use std::io::Write;
-use std::net::{TcpListener, TcpStream};
-use std::process::Stdio;
+use std::net::TcpStream;
 use std::time::{Duration, Instant};
 
-use cell_harness::{TestCell, wait_for};
+use cell_harness::{TestCell, start_mock_ur, wait_for};
 use copycell_rtde::Value;
 use copycell_rtde::registers::{Frame, INPUTS, ScriptCommand};
 use copycell_ur_bridge::rtde_client::{Client, Setup};
@@ -18,15 +17,9 @@ fn servo_frames_move_mock_urs_arm_and_the_watchdog_stops_it_when_they_stop() {
     let mut cell = TestCell::new();
     // The cell's own loopback address, and ports free on it.
     let host = cell.config.robot.host.clone();
-    let free = || TcpListener::bind((host.as_str(), 0)).unwrap().local_addr().unwrap().port();
-    let (port, script_port) = (free(), free());
-    let mut cmd = cell.command("mock-ur");
-    cmd.args(["run", "--config"]).arg(&cell.config_path);
-    cmd.args(["--rtde-port", &port.to_string(), "--script-port", &script_port.to_string()]);
-    cmd.args(["--time-scale", "1"]).stderr(Stdio::null());
-    cell.spawn(cmd);
-    let stream =
-        wait_for(Duration::from_secs(10), "mock-ur listening", || TcpStream::connect((host.as_str(), port)).ok());
+    let (_, ports) = start_mock_ur(&mut cell, &["--time-scale", "1"]);
+    let (port, script_port) = (ports.rtde, ports.script);
+    let stream = TcpStream::connect((host.as_str(), port)).unwrap();
     stream.set_read_timeout(Some(Duration::from_secs(5))).unwrap();
     let mut client = Client::new(stream);
     let setup = Setup {
