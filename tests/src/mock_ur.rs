@@ -48,15 +48,17 @@ const START_TIMEOUT: Duration = Duration::from_secs(20);
 
 /// Starts `mock-ur run` with `args` for `cell`, on free ports of the cell's own address, and
 /// returns its pid and ports once it serves all four. A start whose process exits first (a
-/// port taken) is made again on other ports, three times in all. mock-ur's log goes to
-/// `mock-ur-N.log` in the cell's folder, and a failure quotes the last one.
+/// port taken), or does not serve within [`START_TIMEOUT`] (it is then killed), is made again
+/// on other ports, three times in all. mock-ur's log goes to `mock-ur-N.log` in the cell's
+/// folder, and a failure quotes the last one.
 pub fn start_mock_ur(cell: &mut TestCell, args: &[&str]) -> (u32, ControllerPorts) {
+    const ATTEMPTS: usize = 3;
     let host = cell.config.robot.host.clone();
-    let mut log_path = cell.dir.join("mock-ur-1.log");
-    for attempt in 1..=3 {
+    let dir = cell.dir.clone();
+    let log_path = |attempt: usize| dir.join(format!("mock-ur-{attempt}.log"));
+    for attempt in 1..=ATTEMPTS {
         let ports = ControllerPorts::free_on(&host);
-        log_path = cell.dir.join(format!("mock-ur-{attempt}.log"));
-        let log = std::fs::File::create(&log_path).expect("mock-ur's log file");
+        let log = std::fs::File::create(log_path(attempt)).expect("mock-ur's log file");
         let mut cmd = cell.command("mock-ur");
         cmd.args(["run", "--config"]).arg(&cell.config_path).args(ports.args()).args(args).stderr(log);
         let pid = cell.spawn(cmd);
@@ -69,8 +71,13 @@ pub fn start_mock_ur(cell: &mut TestCell, args: &[&str]) -> (u32, ControllerPort
             }
             std::thread::sleep(Duration::from_millis(10));
         }
-        eprintln!("mock-ur did not serve {ports:?} on {host} (attempt {attempt} of 3, alive: {})", is_alive(pid));
+        let alive = is_alive(pid);
+        eprintln!("mock-ur did not serve {ports:?} on {host} (attempt {attempt} of {ATTEMPTS}, alive: {alive})");
+        // One that runs without serving is stopped before the next start.
+        let mut child = cell.take(pid);
+        let _ = child.kill();
+        let _ = child.wait();
     }
-    let log = std::fs::read_to_string(&log_path).unwrap_or_default();
-    panic!("mock-ur did not serve its ports in three attempts; its last log:\n{log}");
+    let log = std::fs::read_to_string(log_path(ATTEMPTS)).unwrap_or_default();
+    panic!("mock-ur did not serve its ports in {ATTEMPTS} attempts; its last log:\n{log}");
 }

@@ -184,6 +184,7 @@ pub struct BenchOptions {
 
 /// What a configuration's runs over the generated suite add up to.
 struct SuiteTotals {
+    scenes: usize,
     successes: usize,
     fidelity: f64,
     hidden: usize,
@@ -199,6 +200,7 @@ impl SuiteTotals {
             runs.iter().fold((0, 0), |(a, b), r| (a + r.fidelity.hidden_recovered, b + r.fidelity.hidden_total));
         let times: Vec<f64> = runs.iter().map(|r| r.time_ms).collect();
         SuiteTotals {
+            scenes: runs.len(),
             successes: runs.iter().filter(|r| r.success).count(),
             fidelity: mean_std(&fid).0,
             hidden,
@@ -209,10 +211,11 @@ impl SuiteTotals {
     }
 
     /// Its cells: success, copy fidelity, hidden recovered, median and slowest ms.
-    fn cells(&self, scenes: usize) -> String {
+    fn cells(&self) -> String {
         format!(
-            "{}/{scenes} | {:.3} | {}/{} ({:.0} %) | {:.1} | {:.0}",
+            "{}/{} | {:.3} | {}/{} ({:.0} %) | {:.1} | {:.0}",
             self.successes,
+            self.scenes,
             self.fidelity,
             self.hidden,
             self.hidden_total,
@@ -410,7 +413,7 @@ pub fn bench(options: &BenchOptions, base: &Settings) -> String {
             ("off: neither camera nor mask", &blind_runs),
         ];
         for (name, runs) in rows {
-            let _ = writeln!(out, "| {name} | {} |", SuiteTotals::of(runs).cells(runs.len()));
+            let _ = writeln!(out, "| {name} | {} |", SuiteTotals::of(runs).cells());
         }
         // The ceiling: the true build, placed (and fitted to the mask) as this planner
         // places any build, with and without the mask.
@@ -477,7 +480,7 @@ fn over_seeds(options: &BenchOptions, base: &Settings, first: Vec<Run>) -> Strin
             runs = (0..options.generated).map(|k| run_one(&suite::generated(k), &seeded)).collect();
         }
         let t = SuiteTotals::of(&runs);
-        let _ = writeln!(out, "| {s} | {} |", t.cells(runs.len()));
+        let _ = writeln!(out, "| {s} | {} |", t.cells());
         totals.push(t);
     }
     let n = totals.len().max(1) as f64;
