@@ -24,6 +24,7 @@ pub fn project(camera: &Camera, p: &Point3<f64>) -> Option<(f64, f64)> {
 }
 
 /// [`project`] with the camera's pose already inverted, for projecting many points.
+#[inline]
 pub fn project_from(camera: &Camera, camera_from_world: &IsometryMatrix3<f64>, p: &Point3<f64>) -> Option<(f64, f64)> {
     let c = camera_from_world * p;
     if c.z <= 1e-6 {

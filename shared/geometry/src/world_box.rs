@@ -35,55 +35,66 @@ pub struct WorldBox {
 }
 
 impl WorldBox {
+    #[inline]
     pub fn new(center: Vector3<f64>, half: Vector3<f64>) -> WorldBox {
         WorldBox { center, half }
     }
 
     /// A primitive of full `size` (its own x, y, z) at `center`, its own x along world y when
     /// `rotated`.
+    #[inline]
     pub fn primitive(size: &Vector3<f64>, rotated: bool, center: Vector3<f64>) -> WorldBox {
         let (sx, sy) = if rotated { (size.y, size.x) } else { (size.x, size.y) };
         WorldBox { center, half: Vector3::new(sx / 2.0, sy / 2.0, size.z / 2.0) }
     }
 
+    #[inline]
     pub fn min(&self, k: usize) -> f64 {
         self.center[k] - self.half[k]
     }
 
+    #[inline]
     pub fn max(&self, k: usize) -> f64 {
         self.center[k] + self.half[k]
     }
 
+    #[inline]
     pub fn bottom(&self) -> f64 {
         self.min(2)
     }
 
+    #[inline]
     pub fn top(&self) -> f64 {
         self.max(2)
     }
 
     /// How deep the two boxes overlap along world axis `k` (negative: the gap between them).
+    #[inline]
     pub fn overlap(&self, other: &WorldBox, k: usize) -> f64 {
         self.max(k).min(other.max(k)) - self.min(k).max(other.min(k))
     }
 
     /// Whether the two boxes share volume deeper than `tolerance` along every axis. Boxes that
     /// only touch (a primitive resting on another) do not intersect.
+    #[inline]
     pub fn intersects(&self, other: &WorldBox, tolerance: f64) -> bool {
         (0..3).all(|k| self.overlap(other, k) > tolerance)
     }
 
     /// The box grown by `margin` on both sides along world axis `k`.
+    #[inline]
     pub fn grown(&self, k: usize, margin: f64) -> WorldBox {
         let mut b = *self;
         b.half[k] += margin;
         b
     }
 
+    #[inline]
     pub fn contains(&self, p: &Vector3<f64>, tolerance: f64) -> bool {
         (0..3).all(|k| (p[k] - self.center[k]).abs() <= self.half[k] + tolerance)
     }
 
+    #[inline]
     pub fn volume(&self) -> f64 {
         8.0 * self.half.x * self.half.y * self.half.z
     }

@@ -87,10 +87,12 @@ impl Foreground {
     }
 
     /// Whether cell `(col, row)` is foreground (outside the grid it is not).
+    #[inline]
     pub fn get(&self, col: u32, row: u32) -> bool {
         col < self.cols && row < self.rows && self.bit(row as usize * self.cols as usize + col as usize)
     }
 
+    #[inline]
     pub fn set(&mut self, col: u32, row: u32, on: bool) {
         if col < self.cols && row < self.rows {
             let i = row as usize * self.cols as usize + col as usize;
@@ -108,6 +110,7 @@ impl Foreground {
         self.bits.fill(0);
     }
 
+    #[inline]
     fn bit(&self, i: usize) -> bool {
         self.bits[i / 64] >> (i % 64) & 1 == 1
     }
