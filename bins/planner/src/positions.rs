@@ -467,17 +467,23 @@ pub fn sequence(problem: &Problem, settings: &Settings, state: &State, placement
     let boxes = placement.world_boxes(problem, state);
     let fingers = fingers(problem, settings, state, &boxes);
     let n = state.steps.len();
+    // Per step, the primitives its fingers would touch (bit k for primitive k): it may go
+    // only before all of them.
+    let blocked: Vec<u64> = fingers
+        .iter()
+        .map(|hand| {
+            (0..problem.n())
+                .filter(|&k| hand.iter().any(|f| f.intersects(&boxes[k], PENETRATION_TOLERANCE)))
+                .fold(0, |bits, k| bits | 1 << k)
+        })
+        .collect();
     let mut order = Vec::with_capacity(n);
     let mut done = vec![false; n];
     let mut built: u64 = 0;
     for _ in 0..n {
         let next = (0..n).find(|&s| {
             let step = &state.steps[s];
-            !done[s]
-                && step.support.supports().all(|b| built & (1 << b) != 0)
-                && fingers[s].iter().all(|f| {
-                    (0..problem.n()).all(|k| built & (1 << k) == 0 || !f.intersects(&boxes[k], PENETRATION_TOLERANCE))
-                })
+            !done[s] && step.support.supports().all(|b| built & (1 << b) != 0) && blocked[s] & built == 0
         })?;
         done[next] = true;
         built |= 1 << state.steps[next].prim;
