@@ -11,7 +11,7 @@
 //! plan.
 
 use copycell_geometry::WorldBox;
-use copycell_geometry::silhouette::Silhouette;
+use copycell_geometry::silhouette::{Projected, Silhouette};
 use copycell_geometry::visibility::pixel_ray;
 use copycell_model::{Camera, Foreground};
 use nalgebra::{Vector2, Vector3};
@@ -109,7 +109,7 @@ impl MaskEvidence {
             let around = WorldBox::new(here.center, here.half + Vector3::new(reach, reach, 0.0));
             Coverage::over(self, &others, self.silhouette.rect_of(&self.camera, &around).rows)
         };
-        let start = cover.cost(self, &here);
+        let start = cover.cost_of(self, &here);
         let reach = Vector2::repeat(LOCAL_REACH_M);
         let mut grid = Vec::new();
         cover.grid(self, &here, (here.center.xy() - reach, here.center.xy() + reach), &clear, start, &mut grid);
@@ -295,10 +295,10 @@ impl Coverage {
         self.rows.0 <= rows.0 && rows.1 <= self.rows.1
     }
 
-    /// The least [`Coverage::cost`] box `b` could have: every uncovered cell of the structure
-    /// in the cells its projection may cover, none of the table.
-    fn best_possible(&self, e: &MaskEvidence, b: &WorldBox) -> isize {
-        let r = e.silhouette.rect_of(&e.camera, b);
+    /// The least [`Coverage::cost`] a box could have, `seen` its projection: every uncovered
+    /// cell of the structure in the cells its projection may cover, none of the table.
+    fn best_possible(&self, seen: &Projected) -> isize {
+        let r = seen.rect();
         if r.is_empty() {
             return 0;
         }
@@ -309,11 +309,16 @@ impl Coverage {
         -(at(r.cols.1, r.rows.1) - at(r.cols.0, r.rows.1) - at(r.cols.1, r.rows.0) + at(r.cols.0, r.rows.0))
     }
 
-    /// How much the box changes the disagreement: each cell it covers that the others do
+    /// How much box `b` changes the disagreement: each cell it covers that the others do
     /// not counts +1 on the table, −1 on the structure.
-    fn cost(&self, e: &MaskEvidence, b: &WorldBox) -> isize {
+    fn cost_of(&self, e: &MaskEvidence, b: &WorldBox) -> isize {
+        self.cost(e, &e.silhouette.project(&e.camera, b))
+    }
+
+    /// [`Coverage::cost_of`] a box, `seen` its projection.
+    fn cost(&self, e: &MaskEvidence, seen: &Projected) -> isize {
         let mut c = 0;
-        e.silhouette.runs(&e.camera, b, |row, first, last| {
+        seen.runs(|row, first, last| {
             if self.holds((row, row + 1)) {
                 let at = (row - self.rows.0) as usize * (self.cols + 1);
                 c += self.before[at + last as usize + 1] - self.before[at + first as usize];
@@ -361,8 +366,12 @@ impl Coverage {
             for j in 0..=n.y {
                 let xy = lo + Vector2::new(i as f64, j as f64) * COARSE_STEP_M;
                 let moved = moved_to(b, xy);
-                if allowed(&moved) && self.best_possible(e, &moved) < below {
-                    let cost = self.cost(e, &moved);
+                if !allowed(&moved) {
+                    continue;
+                }
+                let seen = e.silhouette.project(&e.camera, &moved);
+                if self.best_possible(&seen) < below {
+                    let cost = self.cost(e, &seen);
                     if cost < below {
                         out.push((cost, xy));
                     }
@@ -386,8 +395,12 @@ impl Coverage {
             for j in -k..=k {
                 let xy = spot.1 + Vector2::new(i as f64, j as f64) * FINE_STEP_M;
                 let moved = moved_to(b, xy);
-                if allowed(&moved) && self.best_possible(e, &moved) < best.0 {
-                    let c = self.cost(e, &moved);
+                if !allowed(&moved) {
+                    continue;
+                }
+                let seen = e.silhouette.project(&e.camera, &moved);
+                if self.best_possible(&seen) < best.0 {
+                    let c = self.cost(e, &seen);
                     if c < best.0 {
                         best = (c, xy);
                     }
@@ -451,12 +464,13 @@ mod tests {
         for i in -8..=8 {
             for j in -8..=8 {
                 let moved = moved_to(&brick, brick.center.xy() + Vector2::new(i as f64, j as f64) * 0.01);
-                assert_eq!(part.cost(&evidence, &moved), whole.cost(&evidence, &moved), "{moved:?}");
-                let bound = part.best_possible(&evidence, &moved);
+                assert_eq!(part.cost_of(&evidence, &moved), whole.cost_of(&evidence, &moved), "{moved:?}");
+                let seen = evidence.silhouette.project(&evidence.camera, &moved);
+                let bound = part.best_possible(&seen);
                 if bound == isize::MIN {
                     beyond += 1;
                 } else {
-                    assert_eq!(bound, whole.best_possible(&evidence, &moved), "{moved:?}");
+                    assert_eq!(bound, whole.best_possible(&seen), "{moved:?}");
                     inside += 1;
                 }
             }

@@ -125,28 +125,68 @@ impl Silhouette {
         near <= far
     }
 
-    /// The cells whose rays meet `b`, as runs `(row, first col, last col)`, row by row. A
-    /// box wholly in front of the camera projects to the convex hull of its corners'
+    /// Box `b` projected into the image, once: its rectangle of cells
+    /// ([`Projected::rect`]) and its runs ([`Projected::runs`]) both follow.
+    pub fn project<'a>(&'a self, camera: &Camera, b: &WorldBox) -> Projected<'a> {
+        Projected { silhouette: self, b: *b, edges: Edges::of(camera, &self.camera_from_world, b) }
+    }
+
+    /// The cells whose rays meet `b`, as runs (see [`Projected::runs`]).
+    pub fn runs(&self, camera: &Camera, b: &WorldBox, run: impl FnMut(u32, u32, u32)) {
+        self.project(camera, b).runs(run);
+    }
+
+    /// The mask the boxes would cast: a cell is foreground when its ray meets any of them.
+    pub fn render(&self, camera: &Camera, boxes: &[WorldBox]) -> Foreground {
+        let mut mask = self.blank.clone();
+        for b in boxes {
+            self.runs(camera, b, |row, first, last| {
+                for col in first..=last {
+                    mask.set(col, row, true);
+                }
+            });
+        }
+        mask
+    }
+}
+
+/// A box projected into one camera's mask grid ([`Silhouette::project`]).
+pub struct Projected<'a> {
+    silhouette: &'a Silhouette,
+    b: WorldBox,
+    /// Its edges in the image; `None` when a corner lies behind the camera.
+    edges: Option<Edges>,
+}
+
+impl Projected<'_> {
+    /// [`Silhouette::rect_of`] of the box.
+    pub fn rect(&self) -> CellRect {
+        self.silhouette.rect_around(self.edges.as_ref().map(|e| e.bounds))
+    }
+
+    /// The cells whose rays meet the box, as runs `(row, first col, last col)`, row by row.
+    /// A box wholly in front of the camera projects to the convex hull of its corners'
     /// projections, and a ray meets the box exactly where its pixel lies in that hull; the
     /// hull's edges are projections of the box's edges, and every projected edge lies in the
     /// hull, so a row's run spans the projected edges that cross the row's line of cell
     /// centres ([`Edges::span`]). No ray is cast. A box partly behind the camera is tested
     /// cell by cell (runs of one cell).
-    pub fn runs(&self, camera: &Camera, b: &WorldBox, mut run: impl FnMut(u32, u32, u32)) {
-        let Some(edges) = Edges::of(camera, &self.camera_from_world, b) else {
-            for (col, row) in self.rect_around(None).cells() {
-                if self.hits(col, row, b) {
+    pub fn runs(&self, mut run: impl FnMut(u32, u32, u32)) {
+        let s = self.silhouette;
+        let Some(edges) = &self.edges else {
+            for (col, row) in s.rect_around(None).cells() {
+                if s.hits(col, row, &self.b) {
                     run(row, col, col);
                 }
             }
             return;
         };
-        let rect = self.rect_around(Some(edges.bounds));
+        let rect = s.rect_around(Some(edges.bounds));
         let (start, end) = rect.cols;
         if start >= end {
             return;
         }
-        let c = f64::from(self.cell_px);
+        let c = f64::from(s.cell_px);
         for row in rect.rows.0..rect.rows.1 {
             let Some((u0, u1)) = edges.span((f64::from(row) + 0.5) * c) else { continue };
             // The cells whose centres `(col + 0.5)·c` lie in `u0..=u1`, within the rectangle.
@@ -161,19 +201,6 @@ impl Silhouette {
                 run(row, first, last);
             }
         }
-    }
-
-    /// The mask the boxes would cast: a cell is foreground when its ray meets any of them.
-    pub fn render(&self, camera: &Camera, boxes: &[WorldBox]) -> Foreground {
-        let mut mask = self.blank.clone();
-        for b in boxes {
-            self.runs(camera, b, |row, first, last| {
-                for col in first..=last {
-                    mask.set(col, row, true);
-                }
-            });
-        }
-        mask
     }
 }
 
