@@ -6,6 +6,7 @@
 //! the test; on drop every process it started is killed and every shared-memory file of
 //! its prefix is removed.
 
+use std::os::unix::process::CommandExt;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
@@ -125,9 +126,29 @@ level = "info"
     }
 
     /// A command for a workspace binary, with this cell's prefix in its environment.
+    ///
+    /// The process gets SIGTERM (and stops as on any stop request) when the thread that
+    /// starts it ends. A test that panics drops its cell and stops its processes itself, but
+    /// a test binary that aborts (a stack overflow, say) runs no drop: without this its
+    /// processes would run on, holding every file descriptor they inherited.
     pub fn command(&self, binary_name: &str) -> Command {
         let mut cmd = Command::new(binary(binary_name));
         cmd.env(copycell_config::PREFIX_ENV, &self.prefix).env_remove("RUST_LOG").current_dir(&self.dir);
+        let test = std::process::id();
+        // SAFETY: the closure runs in the forked child before `exec`, and calls only
+        // `prctl` and `getppid`, which are async-signal-safe, and allocates nothing.
+        unsafe {
+            cmd.pre_exec(move || {
+                if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM) != 0 {
+                    return Err(std::io::Error::last_os_error());
+                }
+                // The test may have ended between the fork and the `prctl`.
+                if libc::getppid() as u32 != test {
+                    return Err(std::io::Error::from_raw_os_error(libc::ESRCH));
+                }
+                Ok(())
+            });
+        }
         cmd
     }
 
@@ -310,4 +331,44 @@ pub fn smooth_move(from: copycell_model::JointVector, joint: usize, dq: f64, t: 
         })
         .collect();
     JointPath::new(knots).expect("a smoothstep's knots are well formed")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A process started by a thread that ends without stopping it (as every thread does
+    /// when a test binary aborts) is stopped all the same.
+    #[test]
+    fn a_process_stops_when_the_thread_that_started_it_ends() {
+        let cell = TestCell::new();
+        let mut cmd = cell.command("perception");
+        cmd.arg("run").arg("--config").arg(&cell.config_path).stdin(Stdio::null()).stderr(Stdio::piped());
+        let (mut child, log) = std::thread::spawn(move || {
+            let mut child = cmd.spawn().expect("perception starts");
+            // The thread ends once the process runs: its node up and its stop handler set,
+            // as its log says once it watches the inbox.
+            let mut log = std::io::BufRead::lines(std::io::BufReader::new(child.stderr.take().expect("piped")));
+            let watching = log.by_ref().map_while(Result::ok).any(|line| line.contains("watching"));
+            (child, watching.then_some(log))
+        })
+        .join()
+        .expect("spawned");
+        assert!(log.is_some(), "perception ended before it watched its inbox");
+        let deadline = Instant::now() + Duration::from_secs(20);
+        let exited = loop {
+            if let Some(status) = child.try_wait().expect("perception's status") {
+                break status;
+            }
+            if Instant::now() > deadline {
+                // Not left running: it would hold the test's output open.
+                let _ = child.kill();
+                let _ = child.wait();
+                panic!("perception still ran 20 s after the thread that started it ended");
+            }
+            std::thread::sleep(Duration::from_millis(10));
+        };
+        // It stopped on its signal, as on a stop request: in order, and with success.
+        assert!(exited.success(), "perception exited with {exited}");
+    }
 }
