@@ -6,7 +6,6 @@
 //! the test; on drop every process it started is killed and every shared-memory file of
 //! its prefix is removed.
 
-use std::os::unix::process::CommandExt;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
@@ -134,21 +133,7 @@ level = "info"
     pub fn command(&self, binary_name: &str) -> Command {
         let mut cmd = Command::new(binary(binary_name));
         cmd.env(copycell_config::PREFIX_ENV, &self.prefix).env_remove("RUST_LOG").current_dir(&self.dir);
-        let test = std::process::id();
-        // SAFETY: the closure runs in the forked child before `exec`, and calls only
-        // `prctl` and `getppid`, which are async-signal-safe, and allocates nothing.
-        unsafe {
-            cmd.pre_exec(move || {
-                if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM) != 0 {
-                    return Err(std::io::Error::last_os_error());
-                }
-                // The test may have ended between the fork and the `prctl`.
-                if libc::getppid() as u32 != test {
-                    return Err(std::io::Error::from_raw_os_error(libc::ESRCH));
-                }
-                Ok(())
-            });
-        }
+        copycell_process::child::stop_with_parent(&mut cmd);
         cmd
     }
 

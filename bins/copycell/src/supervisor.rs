@@ -246,19 +246,8 @@ impl Supervisor {
             .stdout(Stdio::piped())
             .stderr(Stdio::piped())
             .process_group(0);
-        // SAFETY: the closure runs between fork and exec and calls only async-signal-safe
-        // functions (prctl, getppid, _exit).
-        let supervisor = std::process::id() as libc::pid_t;
-        unsafe {
-            cmd.pre_exec(move || {
-                // The child stops if the supervisor dies, rather than running unsupervised.
-                libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM);
-                if libc::getppid() != supervisor {
-                    libc::_exit(1);
-                }
-                Ok(())
-            });
-        }
+        // The child stops if the supervisor dies, rather than running unsupervised.
+        copycell_process::child::stop_with_parent(&mut cmd);
         let mut child = cmd.spawn()?;
         let pid = child.id();
         if let Some(sink) = &p.sink {

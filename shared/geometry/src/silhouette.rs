@@ -181,7 +181,7 @@ impl Projected<'_> {
             }
             return;
         };
-        let rect = s.rect_around(Some(edges.bounds));
+        let rect = self.rect();
         let (start, end) = rect.cols;
         if start >= end {
             return;

@@ -1,8 +1,10 @@
 //! What every process of the cell does the same way: exit codes, logging to stderr, and
 //! reading `cell.toml` with a clear message and exit code 2 when it is wrong; and, for the
 //! robot's control loops, real-time scheduling ([`realtime`]); and memory freed after a burst
-//! handed back to the system ([`memory`]).
+//! handed back to the system ([`memory`]); and children that stop with their parent
+//! ([`child`]).
 
+pub mod child;
 pub mod memory;
 pub mod realtime;
 
