@@ -43,6 +43,23 @@ impl SignalHandling {
     }
 }
 
+/// Installs iceoryx2's SIGINT/SIGTERM handlers now, so that a stop request that comes
+/// while the process still starts up (opening ports, restoring its journal) stops it in
+/// order at its first wait, instead of killing it by the signal's default action.
+///
+/// iceoryx2 installs them lazily, the first time it checks for a termination request: a
+/// node's or WaitSet's first wait. A zero-length wait makes that check; a request it
+/// consumes (one that came between the handlers' installation and the check) is raised
+/// again, so the first real wait still sees it.
+fn install_stop_handlers(node: &Node<Ipc>) {
+    if let Err(iceoryx2::node::NodeWaitFailure::TerminationRequest) = node.wait(Duration::ZERO) {
+        // SAFETY: `raise` only sends this process a signal, whose handler is now iceoryx2's.
+        unsafe {
+            libc::raise(libc::SIGTERM);
+        }
+    }
+}
+
 /// The iceoryx2 configuration of a cell instance: `cell.iceoryx2_config` with the
 /// instance's prefix (cell.toml's, or `COPYCELL_PREFIX`'s) in place of the file's.
 pub fn iceoryx2_config(cell: &CellConfig) -> Result<Config, FileError> {
@@ -73,6 +90,9 @@ impl CellNode {
             .signal_handling_mode(signals.mode())
             .create::<Ipc>()
             .map_err(|e| TransportError::Node { node: name.into(), reason: format!("{e:?}") })?;
+        if signals == SignalHandling::Iceoryx2 {
+            install_stop_handlers(&node);
+        }
         Ok(CellNode { node, name: name.into(), signals })
     }
 
