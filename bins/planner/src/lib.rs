@@ -21,6 +21,7 @@ pub mod convex;
 pub mod evidence;
 pub mod fidelity;
 pub mod foreground_fit;
+pub mod hand;
 #[cfg(feature = "physics")]
 pub mod physics;
 pub mod plan_output;

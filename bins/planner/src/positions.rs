@@ -11,11 +11,12 @@
 //! form. `QpForm::Coupled` poses the paper's single problem over all coordinates instead, for
 //! the benchmark.
 
-use copycell_geometry::{Grasp, WorldBox};
+use copycell_geometry::WorldBox;
 use nalgebra::{Vector2, Vector3};
 
 use crate::active_set::{ActiveSetError, DiffQp};
 use crate::convex::{Program, Row, SolveError};
+use crate::hand::{Hand, HandBoxes};
 use crate::problem::Problem;
 use crate::settings::{QpForm, Settings};
 use crate::strips::{Rules, State, Support};
@@ -404,32 +405,14 @@ pub fn penetrations(problem: &Problem, state: &State, placement: &Placement) -> 
 /// the open fingers at the place pose, with `palm_clearance` the palm above them, and all of
 /// it, with the held primitive's own column, swept up by `descent_clearance_m` (the hand
 /// comes straight down).
-fn fingers(problem: &Problem, settings: &Settings, state: &State, boxes: &[WorldBox]) -> Vec<Vec<WorldBox>> {
-    let rise = settings.planner.descent_clearance_m;
-    let swept = |b: &WorldBox| {
-        WorldBox::new(b.center + Vector3::new(0.0, 0.0, rise / 2.0), b.half + Vector3::new(0.0, 0.0, rise / 2.0))
-    };
+fn fingers(problem: &Problem, settings: &Settings, state: &State, boxes: &[WorldBox]) -> Vec<HandBoxes> {
+    let hand = Hand::new(settings);
     state
         .steps
         .iter()
         .map(|step| {
             let ty = &problem.types[problem.prims[step.prim as usize].ty];
-            let held = &boxes[step.prim as usize];
-            Grasp::of(&settings.gripper, &ty.size, step.rotated)
-                .map(|g| {
-                    let hand = g.hand_boxes(&settings.gripper, held);
-                    let mut out: Vec<WorldBox> =
-                        hand[..if settings.planner.palm_clearance { 3 } else { 2 }].iter().map(swept).collect();
-                    if rise > 0.0 {
-                        let above = WorldBox::new(
-                            Vector3::new(held.center.x, held.center.y, held.top() + rise / 2.0),
-                            Vector3::new(held.half.x, held.half.y, rise / 2.0),
-                        );
-                        out.push(above);
-                    }
-                    out
-                })
-                .unwrap_or_default()
+            hand.around(&ty.size, step.rotated, &boxes[step.prim as usize])
         })
         .collect()
 }
@@ -448,7 +431,7 @@ pub fn finger_conflicts(
     let mut out = Vec::new();
     for (at, &s) in order.iter().enumerate() {
         let j = state.steps[s].prim;
-        for finger in &fingers[s] {
+        for finger in fingers[s].as_slice() {
             for &e in &order[..at] {
                 let k = state.steps[e].prim;
                 if finger.intersects(&boxes[k as usize], PENETRATION_TOLERANCE) {
@@ -473,7 +456,7 @@ pub fn sequence(problem: &Problem, settings: &Settings, state: &State, placement
         .iter()
         .map(|hand| {
             (0..problem.n())
-                .filter(|&k| hand.iter().any(|f| f.intersects(&boxes[k], PENETRATION_TOLERANCE)))
+                .filter(|&k| hand.as_slice().iter().any(|f| f.intersects(&boxes[k], PENETRATION_TOLERANCE)))
                 .fold(0, |bits, k| bits | 1 << k)
         })
         .collect();

@@ -89,6 +89,10 @@ pub struct Problem {
     pub hiding_spots: Vec<Vec<evidence::Spot>>,
     /// At most this many targets can be matched by any plan (see [`Problem::matchable_bound`]).
     pub matchable: usize,
+    /// The targets some stack of the other primitives lifts their type to (bit `t` for
+    /// target `t`; see [`Problem::reachable_targets`]). No plan matches any other: one
+    /// below the table, say, or floating above anything the layout can build.
+    pub reachable: u64,
     /// The camera that saw the target, if the scene says: the source of negative evidence.
     pub camera: Option<Camera>,
     /// The target image's foreground mask, if the scene has one (and a camera).
@@ -180,9 +184,11 @@ impl Problem {
             aside,
             hiding_spots: Vec::new(),
             matchable: 0,
+            reachable: 0,
             camera: scene.camera.clone(),
             mask: None,
         };
+        problem.reachable = problem.reachable_targets();
         problem.matchable = problem.matchable_bound();
         let inferred_max = settings.planner.inferred_visible_max;
         if settings.planner.use_foreground_mask
@@ -260,37 +266,52 @@ impl Problem {
         WorldBox::primitive(&self.types[target.ty].size, target.rotated, target.position)
     }
 
-    /// An upper bound on how many targets any plan can match, so that a scene with a false
-    /// positive need not spend its whole budget proving what is certain. A target cannot be
-    /// matched when no stack of the other primitives lifts its type to its height; of the
-    /// rest, each type matches at most as many targets as it has primitives, and of two
-    /// targets whose boxes overlap by more than the tolerance at most one is matched.
-    pub fn matchable_bound(&self) -> usize {
+    /// The targets that some stack of the other primitives lifts their type to, within the
+    /// tolerance, as a bitmask: the only ones a plan can match.
+    pub fn reachable_targets(&self) -> u64 {
         let eps = self.epsilon_m;
         let heights: Vec<f64> = self.prims.iter().map(|p| self.types[p.ty].size.z).collect();
-        let reachable: Vec<usize> = (0..self.targets.len())
-            .filter(|&t| {
-                let target = &self.targets[t];
-                let own = self.types[target.ty].size.z;
-                let bottom = target.position.z - own / 2.0 - self.table_z;
-                // The stack below uses the other primitives; leaving out one of the target's
-                // own type is enough, as heights of one type are equal.
-                let mut skip = true;
-                let others: Vec<f64> = heights
-                    .iter()
-                    .zip(&self.prims)
-                    .filter(|(_, p)| {
-                        let drop = skip && p.ty == target.ty;
-                        if drop {
-                            skip = false;
-                        }
-                        !drop
-                    })
-                    .map(|(h, _)| *h)
-                    .collect();
-                subset_sum_near(&others, bottom, eps)
-            })
-            .collect();
+        let mut reachable = 0u64;
+        for (t, target) in self.targets.iter().enumerate() {
+            let own = self.types[target.ty].size.z;
+            let bottom = target.position.z - own / 2.0 - self.table_z;
+            // The stack below uses the other primitives; leaving out one of the target's
+            // own type is enough, as heights of one type are equal.
+            let mut skip = true;
+            let others: Vec<f64> = heights
+                .iter()
+                .zip(&self.prims)
+                .filter(|(_, p)| {
+                    let drop = skip && p.ty == target.ty;
+                    if drop {
+                        skip = false;
+                    }
+                    !drop
+                })
+                .map(|(h, _)| *h)
+                .collect();
+            if subset_sum_near(&others, bottom, eps) {
+                reachable |= 1 << t;
+            }
+        }
+        reachable
+    }
+
+    /// Whether some plan could match target `t` ([`Problem::reachable`]).
+    #[inline]
+    pub fn is_reachable(&self, t: usize) -> bool {
+        self.reachable & (1 << t) != 0
+    }
+
+    /// An upper bound on how many targets any plan can match, so that a scene with a false
+    /// positive need not spend its whole budget proving what is certain. A target cannot be
+    /// matched when no stack of the other primitives lifts its type to its height
+    /// ([`Problem::reachable`]); of the rest, each type matches at most as many targets as it
+    /// has primitives, and of two targets whose boxes overlap by more than the tolerance at
+    /// most one is matched.
+    pub fn matchable_bound(&self) -> usize {
+        let eps = self.epsilon_m;
+        let reachable: Vec<usize> = (0..self.targets.len()).filter(|&t| self.is_reachable(t)).collect();
         let mut excess = 0;
         for ty in 0..self.types.len() {
             let count = reachable.iter().filter(|&&t| self.targets[t].ty == ty).count();

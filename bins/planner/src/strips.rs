@@ -12,11 +12,15 @@
 //! Operators that give a physically infeasible structure, or contradict the detections, are
 //! filtered out as the paper does. Only tests that are certain are used: the height of a
 //! primitive follows exactly from its supports, and positions may move by at most
-//! `epsilon_m` from a detection they match.
+//! `epsilon_m` from a detection they match. With `gripper_clearance`, a bridge is refused
+//! whose supports the hand cannot place as far apart as the bridge lets them stand
+//! ([`crate::hand::Hand::room_beside`]): the fingers that place the second would touch the
+//! first.
 
 use copycell_geometry::{Axis, WorldBox};
 use nalgebra::{Vector2, Vector3};
 
+use crate::hand::Hand;
 use crate::problem::{MAX_PRIMITIVES, Problem, subset_sums};
 use crate::settings::Settings;
 
@@ -78,6 +82,8 @@ pub struct Rules {
     pub margin: f64,
     pub min_contact: f64,
     pub epsilon: f64,
+    /// The hand whose fingers the supports must leave room for (`gripper_clearance`).
+    pub hand: Option<Hand>,
 }
 
 impl Rules {
@@ -86,6 +92,7 @@ impl Rules {
             margin: settings.planner.stability_margin_m,
             min_contact: settings.planner.min_contact_m,
             epsilon: problem.epsilon_m,
+            hand: settings.planner.gripper_clearance.then(|| Hand::new(settings)),
         }
     }
 }
@@ -240,11 +247,13 @@ impl State {
     }
 
     /// How many unplaced primitives of type `ty` are left over once each open detection of
-    /// the type has one: the ones free to be inferred without giving a detection up.
+    /// the type has one: the ones free to be inferred without giving a detection up. A
+    /// detection no stack can lift a primitive to ([`Problem::reachable`]) keeps none.
     pub fn spare(&self, problem: &Problem, ty: usize) -> usize {
         let unplaced = problem.prims_of_type[ty].iter().filter(|&&p| !self.is_placed(p)).count();
-        let open =
-            (0..problem.targets.len()).filter(|&t| problem.targets[t].ty == ty && self.claimed & (1 << t) == 0).count();
+        let open = (0..problem.targets.len())
+            .filter(|&t| problem.targets[t].ty == ty && self.claimed & (1 << t) == 0 && problem.is_reachable(t))
+            .count();
         unplaced.saturating_sub(open)
     }
 
@@ -344,6 +353,40 @@ impl State {
         }
     }
 
+    /// Whether `hand` can place the two supports of a bridge along `axis`, `low` and `high`,
+    /// one after the other in some order, standing as the stability constraints of a bridge
+    /// reaching `reach` either way of its centre along the axis let them: side by side
+    /// along it, no farther apart than the bridge spans less the minimum contact at each end,
+    /// and across it within both supports' margins of the bridge's centre.
+    #[allow(clippy::too_many_arguments)]
+    fn supports_leave_room(
+        &self,
+        problem: &Problem,
+        rules: &Rules,
+        hand: &Hand,
+        reach: f64,
+        axis: Axis,
+        low: u8,
+        high: u8,
+    ) -> bool {
+        let (k, o) = (axis.index(), axis.other().index());
+        let (hl, hh) = (self.half(problem, low), self.half(problem, high));
+        let nearest = hl[k] + hh[k];
+        let farthest = nearest + 2.0 * (reach - rules.min_contact);
+        let skew = hl[o] + hh[o] - 2.0 * rules.margin;
+        let placed = |p: u8| WorldBox::new(Vector3::new(0.0, 0.0, self.z[p as usize]), self.half(problem, p));
+        // The offset of the support placed first from the one placed second.
+        [(high, low, (-farthest, -nearest)), (low, high, (nearest, farthest))].into_iter().any(
+            |(second, first, along)| {
+                let mut offsets = [(0.0, 0.0); 2];
+                offsets[k] = along;
+                offsets[o] = (-skew, skew);
+                let size = &problem.types[problem.prims[second as usize].ty].size;
+                hand.room_beside(size, self.rotated[second as usize], &placed(second), &placed(first), offsets)
+            },
+        )
+    }
+
     /// The operator filter (see the module header).
     pub fn admissible(&self, problem: &Problem, rules: &Rules, action: &Action) -> bool {
         let eps = rules.epsilon;
@@ -387,6 +430,11 @@ impl State {
                     || 2.0 * hh[k] < rules.min_contact
                     || hl[o] <= rules.margin
                     || hh[o] <= rules.margin
+                {
+                    return false;
+                }
+                if let Some(hand) = &rules.hand
+                    && !self.supports_leave_room(problem, rules, hand, half[k], axis, low, high)
                 {
                     return false;
                 }

@@ -366,7 +366,10 @@ pub fn random_truth(library: &Library, n: usize, rng: &mut SmallRng, settings: &
             foreground: None,
         };
         let Ok(problem) = Problem::new(&scene, settings) else { continue };
-        let rules = Rules::new(&problem, settings);
+        // Without the hand rule: a bridge the hand cannot build fails its placement below and
+        // is drawn again, as before the rule, so the suite stays the scenes that every
+        // measurement so far was made on.
+        let rules = Rules { hand: None, ..Rules::new(&problem, settings) };
         // Primitives on the table spread around the centre; stacked ones sit near the middle
         // of what carries them, as people build, not at the edge the constraints allow.
         let mut goals: Vec<Goal> = (0..n)

@@ -345,6 +345,65 @@ fn a_blocked_detection_asks_for_the_supports_the_hidden_primitives_can_stack_to(
     assert!(wanted.iter().all(|&w| w > problem.table_z), "{wanted:?}");
 }
 
+/// The scene the proptest below once failed on (seed 907630): two bricks stacked on the
+/// table, a pillar on them and three pillars beside, every one detected; with `moved`, one
+/// detection moved down by `dz`.
+fn stacked_bricks(moved: Option<(usize, f64)>) -> (copycell_model::Scene, Settings) {
+    use copycell_planner::synth::{self, SynthSettings};
+    let library = suite::library();
+    let settings = Settings::default().seeded(907630).with(|p| p.max_rollouts = 300);
+    let mut rng = synth::rng(907630);
+    let truth = synth::random_truth(&library, 6, &mut rng, &settings).unwrap();
+    let mut scene = synth::observe_at_random("stacked", &library, &truth, &SynthSettings::default(), &mut rng).scene;
+    if let Some((t, dz)) = moved {
+        let d = &mut scene.target[t];
+        d.pose = copycell_model::Pose::new(d.pose.position() + nalgebra::Vector3::new(0.0, 0.0, dz), d.pose.rotation());
+    }
+    (scene, settings)
+}
+
+#[test]
+fn a_detection_moved_out_of_reach_is_given_up_and_the_rest_still_copied() {
+    // Moved 2.8 cm down, the lower brick's detection is under the table, or the upper one's
+    // is where the lower one is: no plan matches both. Each once ended the search with no
+    // plan at all, every rollout's bridge of a pillar on two pillars too close for the fingers.
+    for t in [0, 1] {
+        let (scene, settings) = stacked_bricks(Some((t, -0.028)));
+        let (plan, _) = solve(&scene, &settings, &mut || false).unwrap();
+        assert_eq!(plan.steps.len(), 6, "brick {t} moved: every primitive is placed");
+        assert_eq!(plan.status, PlanStatus::Partial, "brick {t} moved");
+        assert_eq!(plan.unmatched_detections, [t], "brick {t} moved");
+        verify(&scene, &plan, &settings).unwrap();
+    }
+}
+
+#[test]
+fn a_bridge_is_refused_whose_supports_the_fingers_cannot_stand_apart_for() {
+    use copycell_geometry::Axis;
+    use copycell_planner::strips::{Action, Support};
+    let (scene, settings) = stacked_bricks(None);
+    let problem = copycell_planner::Problem::new(&scene, &settings).unwrap();
+    let pillars = &problem.prims_of_type[problem.prims[2].ty];
+    let brick = problem.prims_of_type[problem.prims[0].ty][0];
+    let mut state = State::new();
+    for &p in &pillars[..2] {
+        state.apply(&problem, Action { prim: p, target: None, rotated: false, support: Support::Table });
+    }
+    let across = |prim| Action {
+        prim,
+        target: None,
+        rotated: false,
+        support: Support::Along { axis: Axis::Y, low: pillars[0], high: pillars[1] },
+    };
+    let loose = settings.clone().with(|p| p.gripper_clearance = false);
+    // A pillar spans 3 cm: its supports stand at most 3 cm less twice the minimum contact
+    // apart, too close for the fingers that place the second.
+    assert!(!state.admissible(&problem, &Rules::new(&problem, &settings), &across(pillars[2])));
+    assert!(state.admissible(&problem, &Rules::new(&problem, &loose), &across(pillars[2])));
+    // A brick spans 8 cm: room.
+    assert!(state.admissible(&problem, &Rules::new(&problem, &settings), &across(brick)));
+}
+
 proptest! {
     #![proptest_config(ProptestConfig { cases: 64, ..ProptestConfig::default() })]
 
