@@ -63,6 +63,10 @@ impl TestCell {
         TestCell::with(Tweaks::default())
     }
 
+    /// A cell of its own with `tweaks`. Its motion stops the arm after 2 s without robot
+    /// state, not the cell's 0.5 s: tests run whole cells side by side on two cores, where a
+    /// process is sometimes not scheduled for half a second, and the stop that follows waits
+    /// for an operator. The executive's own tests hold the 0.5 s rule.
     pub fn with(tweaks: Tweaks) -> TestCell {
         let prefix = unique_prefix();
         let dir = std::env::temp_dir().join(format!("copycell-test-{}", prefix.trim_end_matches('_')));
@@ -95,6 +99,7 @@ term_grace_ms = 1000
 
 [motion]
 urdf = "{config}/ur5.urdf"
+state_timeout_s = 2.0
 
 [log]
 level = "info"
