@@ -8,7 +8,7 @@
 //! ([`Hand::room_beside`]).
 
 use copycell_geometry::{Grasp, Gripper, WorldBox};
-use nalgebra::Vector3;
+use nalgebra::{Vector2, Vector3};
 
 use crate::positions::PENETRATION_TOLERANCE;
 use crate::settings::Settings;
@@ -70,6 +70,19 @@ impl Hand {
             ));
         }
         out
+    }
+
+    /// How far the open hand reaches from the centre of a primitive of `size` and yaw
+    /// `rotated` that it holds, along world x and y; nothing beyond is ever in its way.
+    pub fn reach(&self, size: &Vector3<f64>, rotated: bool) -> Vector2<f64> {
+        let held = WorldBox::primitive(size, rotated, Vector3::zeros());
+        let mut reach = held.half.xy();
+        for b in self.around(size, rotated, &held).as_slice() {
+            for k in 0..2 {
+                reach[k] = reach[k].max(b.center[k].abs() + b.half[k]);
+            }
+        }
+        reach
     }
 
     /// Whether `early`, a box already placed, can stand somewhere in `offsets` from `late`
@@ -145,6 +158,11 @@ mod tests {
         // A square footprint closes across own y: the fingers stand at ±y.
         let fingers = hand.around(&size, false, &late);
         let reach_y = fingers.as_slice()[1].center.y + fingers.as_slice()[1].half.y;
+        let reach = hand.reach(&size, false);
+        assert!(reach.y >= reach_y && reach.x >= 0.015, "{reach:?}");
+        // Beyond its reach, nothing is in the way, whatever the range across.
+        let far = reach.y + 0.015;
+        assert!(hand.room_beside(&size, false, &late, &pillar(0.0, far), [(-0.05, 0.05), (far, far)]));
         // Beside it along x, touching: room (the fingers are at ±y).
         assert!(hand.room_beside(&size, false, &late, &pillar(0.03, 0.0), [(0.03, 0.03), (0.0, 0.0)]));
         // Beside it along y, touching or a little apart: the fingers are in the way.

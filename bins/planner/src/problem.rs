@@ -10,6 +10,7 @@ use nalgebra::{Vector2, Vector3};
 
 use crate::evidence;
 use crate::foreground_fit::MaskEvidence;
+use crate::hand::Hand;
 use crate::settings::Settings;
 
 /// The most primitives, and detections, one problem holds (sets of them are 64-bit masks).
@@ -93,6 +94,10 @@ pub struct Problem {
     /// target `t`; see [`Problem::reachable_targets`]). No plan matches any other: one
     /// below the table, say, or floating above anything the layout can build.
     pub reachable: u64,
+    /// Per type and yaw (`[unturned, turned]`), how far the open hand reaches from the
+    /// centre of the primitive it holds, along world x and y ([`crate::hand::Hand::reach`]);
+    /// empty without `gripper_clearance`.
+    pub hand_reach: Vec<[Vector2<f64>; 2]>,
     /// The camera that saw the target, if the scene says: the source of negative evidence.
     pub camera: Option<Camera>,
     /// The target image's foreground mask, if the scene has one (and a camera).
@@ -183,11 +188,17 @@ impl Problem {
             anchor,
             aside,
             hiding_spots: Vec::new(),
+            hand_reach: Vec::new(),
             matchable: 0,
             reachable: 0,
             camera: scene.camera.clone(),
             mask: None,
         };
+        if settings.planner.gripper_clearance {
+            let hand = Hand::new(settings);
+            problem.hand_reach =
+                problem.types.iter().map(|t| [false, true].map(|turned| hand.reach(&t.size, turned))).collect();
+        }
         problem.reachable = problem.reachable_targets();
         problem.matchable = problem.matchable_bound();
         let inferred_max = settings.planner.inferred_visible_max;

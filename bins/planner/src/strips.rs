@@ -374,6 +374,17 @@ impl State {
         let nearest = hl[k] + hh[k];
         let farthest = nearest + 2.0 * (reach - rules.min_contact);
         let skew = hl[o] + hh[o] - 2.0 * rules.margin;
+        // Quick, and most often enough: the supports can stand apart beyond the hand's reach.
+        // (A problem built without gripper clearance has no reaches: the exact test then.)
+        let reach_of = |p: u8| {
+            problem
+                .hand_reach
+                .get(problem.prims[p as usize].ty)
+                .map_or(f64::INFINITY, |r| r[usize::from(self.rotated[p as usize])][k])
+        };
+        if farthest >= (reach_of(high) + hl[k]).min(reach_of(low) + hh[k]) {
+            return true;
+        }
         let placed = |p: u8| WorldBox::new(Vector3::new(0.0, 0.0, self.z[p as usize]), self.half(problem, p));
         // The offset of the support placed first from the one placed second.
         [(high, low, (-farthest, -nearest)), (low, high, (nearest, farthest))].into_iter().any(
@@ -433,11 +444,6 @@ impl State {
                 {
                     return false;
                 }
-                if let Some(hand) = &rules.hand
-                    && !self.supports_leave_room(problem, rules, hand, half[k], axis, low, high)
-                {
-                    return false;
-                }
                 let (el, eh) = (self.anchor(problem, low), self.anchor(problem, high));
                 if let (Some(el), Some(eh)) = (el, eh)
                     && eh[k] - el[k] < hl[k] + hh[k] - slack
@@ -457,6 +463,11 @@ impl State {
                     {
                         return false;
                     }
+                }
+                if let Some(hand) = &rules.hand
+                    && !self.supports_leave_room(problem, rules, hand, half[k], axis, low, high)
+                {
+                    return false;
                 }
             }
         }
