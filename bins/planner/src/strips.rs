@@ -353,22 +353,14 @@ impl State {
         }
     }
 
-    /// Whether `hand` can place the two supports of a bridge along `axis`, `low` and `high`,
-    /// one after the other in some order, standing as the stability constraints of a bridge
-    /// reaching `reach` either way of its centre along the axis let them: side by side
-    /// along it, no farther apart than the bridge spans less the minimum contact at each end,
-    /// and across it within both supports' margins of the bridge's centre.
-    #[allow(clippy::too_many_arguments)]
-    fn supports_leave_room(
-        &self,
-        problem: &Problem,
-        rules: &Rules,
-        hand: &Hand,
-        reach: f64,
-        axis: Axis,
-        low: u8,
-        high: u8,
-    ) -> bool {
+    /// Whether the rules' hand (every hand, without one) can place the two supports of a
+    /// bridge along `axis`, `low` and `high`, one after the other in some order, standing as
+    /// the stability constraints of a bridge reaching `reach` either way of its centre along
+    /// the axis let them: side by side along it, no farther apart than the bridge spans less
+    /// the minimum contact at each end, and across it within both supports' margins of the
+    /// bridge's centre.
+    fn supports_leave_room(&self, problem: &Problem, rules: &Rules, reach: f64, axis: Axis, low: u8, high: u8) -> bool {
+        let Some(hand) = &rules.hand else { return true };
         let (k, o) = (axis.index(), axis.other().index());
         let (hl, hh) = (self.half(problem, low), self.half(problem, high));
         let nearest = hl[k] + hh[k];
@@ -464,9 +456,7 @@ impl State {
                         return false;
                     }
                 }
-                if let Some(hand) = &rules.hand
-                    && !self.supports_leave_room(problem, rules, hand, half[k], axis, low, high)
-                {
+                if !self.supports_leave_room(problem, rules, half[k], axis, low, high) {
                     return false;
                 }
             }
