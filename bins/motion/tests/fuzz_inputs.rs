@@ -28,7 +28,7 @@ proptest! {
                 let _ = j.progress(e.plan()).next(64);
             }
         }
-        let _ = std::fs::remove_file(&path);
+        let _ = std::fs::remove_dir_all(&dir);
     }
 
     #[test]

@@ -154,7 +154,23 @@ fn unique_destination(dir: &Path, entry: &Path) -> PathBuf {
 mod tests {
     use super::*;
 
-    fn temp() -> PathBuf {
+    /// A fresh folder for one test, removed when the test ends, pass or fail.
+    struct TempRoot(PathBuf);
+
+    impl std::ops::Deref for TempRoot {
+        type Target = Path;
+        fn deref(&self) -> &Path {
+            &self.0
+        }
+    }
+
+    impl Drop for TempRoot {
+        fn drop(&mut self) {
+            let _ = std::fs::remove_dir_all(&self.0);
+        }
+    }
+
+    fn temp() -> TempRoot {
         static N: std::sync::atomic::AtomicU32 = std::sync::atomic::AtomicU32::new(0);
         let d = std::env::temp_dir().join(format!(
             "copycell-inbox-{}-{}",
@@ -162,7 +178,7 @@ mod tests {
             N.fetch_add(1, std::sync::atomic::Ordering::Relaxed)
         ));
         let _ = std::fs::remove_dir_all(&d);
-        d
+        TempRoot(d)
     }
 
     #[test]
@@ -202,7 +218,6 @@ mod tests {
         std::fs::write(inbox.dir().join("c.csv"), "12").unwrap();
         assert!(!inbox.ready(t0 + Duration::from_millis(400)).contains(&inbox.dir().join("c.csv")));
         assert!(inbox.ready(t0 + Duration::from_millis(600)).contains(&inbox.dir().join("c.csv")));
-        std::fs::remove_dir_all(root).unwrap();
     }
 
     #[test]
@@ -224,7 +239,6 @@ mod tests {
         std::fs::write(&entry, "{\"changed\": 1}").unwrap();
         inbox.ready(t0);
         assert_eq!(inbox.ready(t0), vec![entry], "taken again once it changed");
-        std::fs::remove_dir_all(root).unwrap();
     }
 
     #[test]
@@ -245,6 +259,5 @@ mod tests {
         std::fs::remove_dir_all(root.join("accepted")).unwrap();
         inbox.accept(&inbox.dir().join("ok.json")).unwrap();
         assert!(root.join("accepted/ok.json").exists(), "accepted/ is re-created");
-        std::fs::remove_dir_all(root).unwrap();
     }
 }
