@@ -11,6 +11,7 @@
 //! - [`stability`]: the exact static check of every intermediate structure;
 //! - [`plan_output`]: the best candidate as an `assembly-plan/1`.
 //!
+//! [`fitting`] places, judges and fits the polish's neighbours, on several threads.
 //! [`convex`] is the one gateway to clarabel; [`active_set`] is the exact solver the position
 //! problems use. [`synth`] and [`suite`] make the benchmark's scenes, [`verify`] and [`bench`]
 //! judge plans, [`render`] draws them, and [`service`] is the process's logic.
@@ -20,6 +21,7 @@ pub mod bench;
 pub mod convex;
 pub mod evidence;
 pub mod fidelity;
+pub mod fitting;
 pub mod foreground_fit;
 pub mod hand;
 #[cfg(feature = "physics")]

@@ -28,23 +28,24 @@ use rand::rngs::SmallRng;
 use rand::{Rng, SeedableRng};
 
 use crate::evidence;
+use crate::fitting::{Fitter, Neighbour, Placed, Work, judge_all};
 use crate::foreground_fit::Judgement;
 use crate::polish;
-use crate::positions::{self, Goal, Placement, PlacementError, Rigour, place_towards};
+use crate::positions::{Placement, PlacementError, Rigour};
 use crate::problem::Problem;
 use crate::reward::Matches;
 use crate::settings::{Search, Settings};
 use crate::stability::{self, Stability};
-use crate::strips::{Action, Item, Rules, State, Support, SupportKind};
+use crate::strips::{Action, Item, Rules, State, SupportKind};
 
 const UCT_C: f64 = std::f64::consts::SQRT_2;
 
 /// Hidden supports within this of the best fit to a wanted top are equally good (m).
 const NEAR_MISS_M: f64 = 0.002;
 
-/// How many spots the fit tries for each inferred primitive, best first, until the QP takes
-/// it to one that agrees with the mask better ([`Run::fit_candidate`]).
-const FIT_SPOTS: usize = 3;
+/// Polish neighbours judged at a time ([`crate::fitting::judge_all`]): between batches, the
+/// polish sees whether the caller cancelled or the time limit passed.
+const NEIGHBOUR_BATCH: usize = 16;
 
 /// Builds whose untidiness ([`untidiness`]) differs by less than this are equally tidy (m²):
 /// half a centimetre squared, far above what the solvers' tolerances move an inferred
@@ -89,7 +90,7 @@ impl Candidate {
 
     /// [`Candidate::judged`], with what the mask says of it already known (`None` without a
     /// mask).
-    fn judged_with(
+    pub(crate) fn judged_with(
         problem: &Problem,
         settings: &Settings,
         state: State,
@@ -636,23 +637,24 @@ impl<'a> Run<'a> {
         self.best.as_ref().is_none_or(|b| ranks_above(c, b))
     }
 
-    /// Positions for a complete build, in the build order they need, and what they match.
-    fn positioned(&mut self, state: &State, rigour: Rigour) -> Result<(State, Placement, Matches), PlacementError> {
-        self.positioned_towards(state, &positions::goals(self.problem, self.settings, state), rigour)
+    /// What places and fits builds for this search ([`Fitter`]).
+    fn fitter(&self) -> Fitter<'a> {
+        Fitter { problem: self.problem, settings: self.settings }
     }
 
-    /// [`Run::positioned`] with the objective pulling towards `goals`.
-    fn positioned_towards(
-        &mut self,
-        state: &State,
-        goals: &[Goal],
-        rigour: Rigour,
-    ) -> Result<(State, Placement, Matches), PlacementError> {
-        let placement = place_towards(self.problem, self.settings, state, goals, rigour)?;
-        self.stats.solves += placement.solves as u64;
-        let (state, placement) = in_build_order(self.problem, state, placement);
-        let matches = Matches::of(self.problem, &state, &placement);
-        Ok((state, placement, matches))
+    /// Adds work done for this search to its counters.
+    fn count(&mut self, work: Work) {
+        self.stats.solves += work.solves;
+        self.stats.fitted += work.fitted;
+    }
+
+    /// Positions for a complete build, in the build order they need, and what they match
+    /// ([`Fitter::positioned`]).
+    fn positioned(&mut self, state: &State, rigour: Rigour) -> Result<Placed, PlacementError> {
+        let mut work = Work::default();
+        let placed = self.fitter().positioned(state, rigour, &mut work);
+        self.count(work);
+        placed
     }
 
     /// The reward of a candidate with `contradictions`.
@@ -762,23 +764,31 @@ impl<'a> Run<'a> {
             let state = best.state.clone();
             let moves = polish::moves(self.problem, &state, &best.placement);
             let kept = self.kept;
+            // The neighbours, in the moves' order, as many as the budget allows.
+            let mut neighbours = Vec::new();
+            let mut cut_short = false;
             for mv in moves {
-                if self.stats.polish_moves >= budget {
-                    return None;
-                }
-                if let Some(stop) = interruption(self.settings.time_limit, started, cancel) {
-                    return Some(stop);
+                if self.stats.polish_moves + neighbours.len() as u64 >= budget {
+                    cut_short = true;
+                    break;
                 }
                 let Some(next) = polish::apply(self.problem, &self.rules, &state, mv) else { continue };
-                self.stats.polish_moves += 1;
-                self.judge_neighbour(&next);
                 // And the same with a detection left open matched, if the move lets one be.
-                if let Some(claimed) = polish::claim(self.problem, &self.rules, &next)
-                    && self.stats.polish_moves < budget
+                let claimed = polish::claim(self.problem, &self.rules, &next);
+                neighbours.push(next);
+                if let Some(claimed) = claimed
+                    && self.stats.polish_moves + (neighbours.len() as u64) < budget
                 {
-                    self.stats.polish_moves += 1;
-                    self.judge_neighbour(&claimed);
+                    neighbours.push(claimed);
                 }
+            }
+            for batch in neighbours.chunks(NEIGHBOUR_BATCH) {
+                if let Some(stop) = self.judge_neighbours(batch, started, cancel) {
+                    return Some(stop);
+                }
+            }
+            if cut_short {
+                return None;
             }
             if self.kept == kept {
                 break;
@@ -809,90 +819,70 @@ impl Run<'_> {
         stop
     }
 
-    /// `current` with each inferred primitive, in build order, pulled to where it best
-    /// agrees with the mask ([`MaskEvidence::best_spots`]: anywhere when it neither carries
-    /// nor rests on anything, else near where it stands) as hard as a detection pulls; a
-    /// move is kept only if the silhouette then agrees better, the plan matches as many
-    /// detections, contradicts the image no more and (if `checked`) stands. Up to
-    /// [`FIT_SPOTS`] spots are tried for each primitive, best first, until one is kept: the
-    /// QP cannot take a primitive everywhere (what stands between may push it aside).
-    /// `interrupted` is polled before each primitive; it stops the fit, keeping what was
-    /// fitted.
-    ///
-    /// [`MaskEvidence::best_spots`]: crate::foreground_fit::MaskEvidence::best_spots
-    fn fit_candidate(
+    /// `current` fitted to the mask ([`Fitter::fit`]), each move kept only if (when
+    /// `checked`) the exact static check finds it standing.
+    fn fit_candidate(&mut self, current: Candidate, checked: bool, interrupted: &mut dyn FnMut() -> bool) -> Candidate {
+        let mut work = Work::default();
+        let fitter = self.fitter();
+        let mut stands = |c: &Candidate| !checked || self.stability(&c.state, &c.placement) == Stability::Stands;
+        let fitted = fitter.fit(current, &mut stands, interrupted, &mut work);
+        self.count(work);
+        fitted
+    }
+
+    /// Judges neighbours of the polish, in their order: each fitted to the mask first when
+    /// the scene has one ([`Run::rank_neighbour`]), and otherwise as the search judges its
+    /// rollouts. Before each, it stops if the caller cancelled or the time limit passed (and
+    /// says so); the neighbours judged before count as placed.
+    fn judge_neighbours(
         &mut self,
-        mut current: Candidate,
-        checked: bool,
-        interrupted: &mut dyn FnMut() -> bool,
-    ) -> Candidate {
-        let (problem, settings) = (self.problem, self.settings);
-        let Some(mask) = &problem.mask else { return current };
-        let mut goals = positions::goals(problem, settings, &current.state);
-        let inferred: Vec<u8> = current.state.steps.iter().filter(|a| a.target.is_none()).map(|a| a.prim).collect();
-        for p in inferred {
-            if interrupted() {
-                break;
-            }
-            let state = &current.state;
-            let free = state.steps.iter().any(|a| a.prim == p && a.support == Support::Table)
-                && state.steps.iter().all(|a| a.support.supports().all(|b| b != p));
-            let boxes = current.placement.world_boxes(problem, state);
-            'spots: for xy in mask.best_spots(&boxes, p as usize, free, FIT_SPOTS) {
-                let mut trial = goals.clone();
-                trial[p as usize] = Goal { weight: 1.0, xy };
-                for rigour in [Rigour::Paper, Rigour::LoadPaths] {
-                    let Ok((built, placement, matches)) = self.positioned_towards(&current.state, &trial, rigour)
-                    else {
-                        continue;
-                    };
-                    // The mask first: most spots agree with it no better, and the camera's
-                    // ray casts need not be paid for them.
-                    let masked = mask.judge(&placement.world_boxes(problem, &built));
-                    if matches.count() < current.matches.count() || masked.disagreement >= current.disagreement {
-                        continue;
-                    }
-                    let off_centre = OffCentre::of(&built, &placement);
-                    let candidate =
-                        Candidate::judged_with(problem, settings, built, placement, matches, off_centre, Some(masked));
-                    if candidate.contradictions > current.contradictions {
-                        continue;
-                    }
-                    if !checked || self.stability(&candidate.state, &candidate.placement) == Stability::Stands {
-                        current = candidate;
-                        goals = trial;
-                        self.stats.fitted += 1;
-                        break 'spots;
-                    }
+        states: &[State],
+        started: Instant,
+        cancel: &mut dyn FnMut() -> bool,
+    ) -> Option<StopReason> {
+        let limit = self.settings.time_limit;
+        if self.problem.mask.is_none() {
+            for state in states {
+                if let Some(stop) = interruption(limit, started, cancel) {
+                    return Some(stop);
                 }
+                self.stats.polish_moves += 1;
+                self.judge(state);
             }
+            return None;
         }
-        current
+        if let Some(stop) = interruption(limit, started, cancel) {
+            return Some(stop);
+        }
+        // The best only gets better as the batch is ranked: a neighbour matching fewer
+        // detections than it does now is not worth fitting.
+        let floor = self.best.as_ref().map_or(0, |b| b.matches.count());
+        let threads = self.settings.planner.threads;
+        for (i, neighbour) in judge_all(self.fitter(), states, floor, threads).into_iter().enumerate() {
+            if i > 0
+                && let Some(stop) = interruption(limit, started, cancel)
+            {
+                return Some(stop);
+            }
+            self.stats.polish_moves += 1;
+            self.rank_neighbour(neighbour);
+        }
+        None
     }
 
-    /// Judges a neighbour of the polish: fitted to the mask first when the scene has one.
-    fn judge_neighbour(&mut self, state: &State) {
-        if self.problem.mask.is_some() {
-            self.judge_fitted(state);
-        } else {
-            self.judge(state);
-        }
-    }
-
-    /// Places, fits to the mask ([`Run::fit_candidate`]) and scores one neighbour of the
-    /// polish, and keeps it if it beats the best and stands; failing that, the neighbour
-    /// unfitted, if it does. A neighbour often frees a hidden primitive (a support it no
-    /// longer needs), which the fit then puts where the mask shows one.
-    fn judge_fitted(&mut self, state: &State) {
-        let Ok((built, placement, matches)) = self.positioned(state, Rigour::Paper) else { return };
-        if self.best.as_ref().is_some_and(|b| matches.count() < b.matches.count()) {
+    /// Keeps a placed, judged and fitted neighbour of the polish ([`Fitter::judge_neighbour`])
+    /// if it beats the best and stands; failing that, the neighbour unfitted, if it does. A
+    /// neighbour often frees a hidden primitive (a support it no longer needs), which the fit
+    /// then puts where the mask shows one.
+    fn rank_neighbour(&mut self, neighbour: Neighbour) {
+        self.count(neighbour.placing);
+        let Some(judged) = neighbour.judged else { return };
+        if self.best.as_ref().is_some_and(|b| judged.candidate.matches.count() < b.matches.count()) {
             return;
         }
-        let off_centre = OffCentre::of(&built, &placement);
         self.stats.visibility_checks += 1;
-        let candidate = Candidate::judged(self.problem, self.settings, built, placement, matches, off_centre);
-        let fitted = self.fit_candidate(candidate.clone(), false, &mut || false);
-        for c in [fitted, candidate] {
+        self.count(judged.fitting);
+        for c in [judged.fitted, judged.candidate] {
             if self.beats(&c) && self.stability(&c.state, &c.placement) == Stability::Stands {
                 self.keep(c);
                 return;

@@ -58,6 +58,28 @@ fn the_same_scene_settings_and_seed_give_the_same_plan_bit_for_bit() {
     assert_eq!(other.status, PlanStatus::Solved);
 }
 
+/// The polish's neighbours are judged on several threads; the plan, and every counter of the
+/// search, is the same whatever their number. B and C and a generated scene whose polish
+/// places over two hundred neighbours.
+#[test]
+fn the_plan_does_not_depend_on_the_number_of_threads() {
+    let mut scenes = structures().split_off(1);
+    scenes.push(suite::generated(10));
+    for s in &scenes {
+        let run = |threads: usize| {
+            let settings = Settings::default().with(|p| p.threads = threads);
+            let (mut plan, outcome) = solve(&s.synth.scene, &settings, &mut || false).unwrap();
+            plan.elapsed_ms = 0.0;
+            (plan.to_json_string(), outcome.stats)
+        };
+        let one = run(1);
+        assert!(one.1.polish_moves > 0 && one.1.fitted > 0, "{}: {:?}", s.name, one.1);
+        for threads in [2, 3] {
+            assert_eq!(run(threads), one, "{} on {threads} threads", s.name);
+        }
+    }
+}
+
 #[test]
 fn the_three_qp_forms_find_the_same_plans() {
     // Without the refinement for centred builds: it ranks builds by how centred they are,

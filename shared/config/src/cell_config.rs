@@ -557,6 +557,9 @@ pub struct PlannerSection {
     /// counts a plainly visible inferred primitive as a contradiction even where the mask
     /// shows one. Without a mask, `inferred_visible_max` always holds.
     pub mask_overrules_visibility: bool,
+    /// Threads that place, judge and fit the polish's neighbours (at least 1). The plan is
+    /// the same, bit for bit, whatever the number: only its time depends on it.
+    pub threads: usize,
 }
 
 impl Default for PlannerSection {
@@ -589,6 +592,7 @@ impl Default for PlannerSection {
             use_foreground_mask: true,
             foreground_cost_m2: 5e-5,
             mask_overrules_visibility: true,
+            threads: 2,
         }
     }
 }
@@ -770,6 +774,9 @@ impl CellConfig {
         r.joint_limits.validate()?;
 
         let pl = &self.planner;
+        if pl.threads == 0 {
+            return Err(InputError::field("planner.threads", "must be at least 1"));
+        }
         if pl.max_rollouts == 0 {
             return Err(InputError::field("planner.max_rollouts", "must be at least 1"));
         }
@@ -1027,6 +1034,7 @@ layout_camera = "demo/layout-camera.json"
             (MINIMAL.replace("objects.toml", "missing.toml"), "perception.library", "does not exist"),
             (format!("{MINIMAL}[table]\nz = 0.0\nheight = 1\n"), "table.height", "unknown field `height`"),
             (format!("{MINIMAL}[planner]\nforeground_cost_m2 = -1e-5\n"), "planner.foreground_cost_m2", "zero or more"),
+            (format!("{MINIMAL}[planner]\nthreads = 0\n"), "planner.threads", "at least 1"),
             (
                 format!("{MINIMAL}[planner]\ninferred_seen_cost_m2 = -0.001\n"),
                 "planner.inferred_seen_cost_m2",

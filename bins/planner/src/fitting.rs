@@ -1,0 +1,194 @@
+//! Placing builds and fitting their inferred primitives to the foreground mask, apart from
+//! the search's own state, so that threads can share the work.
+//!
+//! The polish ([`crate::search`]) places every neighbour of its best build, judges it against
+//! the image and fits it to the mask before it ranks it. Those steps read only the problem
+//! and the settings, and they are most of a plan's time; ranking and the exact static check
+//! are not (and the check keeps a cache). So [`judge_all`] places, judges and fits a batch of
+//! neighbours on up to `threads` threads, and the search ranks them in their order, one by
+//! one, as if it had judged each in turn. What each thread does depends on nothing the
+//! others do, and the results come back in the batch's order: the plan is the same, bit for
+//! bit, whatever the number of threads.
+
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use crate::foreground_fit::MaskEvidence;
+use crate::positions::{self, Goal, Placement, PlacementError, Rigour, place_towards};
+use crate::problem::Problem;
+use crate::reward::Matches;
+use crate::search::{Candidate, OffCentre, in_build_order};
+use crate::settings::Settings;
+use crate::strips::{State, Support};
+
+/// How many spots the fit tries for each inferred primitive, best first, until the QP takes
+/// it to one that agrees with the mask better ([`Fitter::fit`]).
+pub const FIT_SPOTS: usize = 3;
+
+/// Counters of the work done, added to the search's [`crate::search::Stats`].
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Work {
+    /// Position problems solved.
+    pub solves: u64,
+    /// Inferred primitives moved by the fit.
+    pub fitted: u64,
+}
+
+/// A build placed, in its build order, and what it matches.
+pub type Placed = (State, Placement, Matches);
+
+/// What places and fits builds: the problem and the settings, nothing more.
+#[derive(Clone, Copy)]
+pub struct Fitter<'a> {
+    pub problem: &'a Problem,
+    pub settings: &'a Settings,
+}
+
+impl Fitter<'_> {
+    /// Positions for a complete build, in the build order they need, and what they match.
+    pub fn positioned(&self, state: &State, rigour: Rigour, work: &mut Work) -> Result<Placed, PlacementError> {
+        self.positioned_towards(state, &positions::goals(self.problem, self.settings, state), rigour, work)
+    }
+
+    /// [`Fitter::positioned`] with the objective pulling towards `goals`.
+    pub fn positioned_towards(
+        &self,
+        state: &State,
+        goals: &[Goal],
+        rigour: Rigour,
+        work: &mut Work,
+    ) -> Result<Placed, PlacementError> {
+        let placement = place_towards(self.problem, self.settings, state, goals, rigour)?;
+        work.solves += placement.solves as u64;
+        let (state, placement) = in_build_order(self.problem, state, placement);
+        let matches = Matches::of(self.problem, &state, &placement);
+        Ok((state, placement, matches))
+    }
+
+    /// `current` with each inferred primitive, in build order, pulled to where it best
+    /// agrees with the mask ([`MaskEvidence::best_spots`]: anywhere when it neither carries
+    /// nor rests on anything, else near where it stands) as hard as a detection pulls; a
+    /// move is kept only if the silhouette then agrees better, the plan matches as many
+    /// detections, contradicts the image no more and `stands` says it stands. Up to
+    /// [`FIT_SPOTS`] spots are tried for each primitive, best first, until one is kept: the
+    /// QP cannot take a primitive everywhere (what stands between may push it aside).
+    /// `interrupted` is polled before each primitive; it stops the fit, keeping what was
+    /// fitted. Without a mask, `current` as it is.
+    pub fn fit(
+        &self,
+        mut current: Candidate,
+        stands: &mut dyn FnMut(&Candidate) -> bool,
+        interrupted: &mut dyn FnMut() -> bool,
+        work: &mut Work,
+    ) -> Candidate {
+        let (problem, settings) = (self.problem, self.settings);
+        let Some(mask) = &problem.mask else { return current };
+        let mut goals = positions::goals(problem, settings, &current.state);
+        let inferred: Vec<u8> = current.state.steps.iter().filter(|a| a.target.is_none()).map(|a| a.prim).collect();
+        for p in inferred {
+            if interrupted() {
+                break;
+            }
+            let state = &current.state;
+            let free = state.steps.iter().any(|a| a.prim == p && a.support == Support::Table)
+                && state.steps.iter().all(|a| a.support.supports().all(|b| b != p));
+            let boxes = current.placement.world_boxes(problem, state);
+            'spots: for xy in mask.best_spots(&boxes, p as usize, free, FIT_SPOTS) {
+                let mut trial = goals.clone();
+                trial[p as usize] = Goal { weight: 1.0, xy };
+                for rigour in [Rigour::Paper, Rigour::LoadPaths] {
+                    let Ok(placed) = self.positioned_towards(&current.state, &trial, rigour, work) else { continue };
+                    let Some(candidate) = self.better_fit(mask, &current, placed) else { continue };
+                    if stands(&candidate) {
+                        current = candidate;
+                        goals = trial;
+                        work.fitted += 1;
+                        break 'spots;
+                    }
+                }
+            }
+        }
+        current
+    }
+
+    /// `placed` as a candidate, if it agrees with the mask better than `current`, matches as
+    /// many detections and contradicts the image no more.
+    fn better_fit(&self, mask: &MaskEvidence, current: &Candidate, placed: Placed) -> Option<Candidate> {
+        let (built, placement, matches) = placed;
+        // The mask first: most spots agree with it no better, and the camera's ray casts
+        // need not be paid for them.
+        let masked = mask.judge(&placement.world_boxes(self.problem, &built));
+        if matches.count() < current.matches.count() || masked.disagreement >= current.disagreement {
+            return None;
+        }
+        let off_centre = OffCentre::of(&built, &placement);
+        let candidate =
+            Candidate::judged_with(self.problem, self.settings, built, placement, matches, off_centre, Some(masked));
+        (candidate.contradictions <= current.contradictions).then_some(candidate)
+    }
+
+    /// A neighbour of the polish placed and judged, then fitted to the mask (unchecked), if
+    /// it matches at least `floor` detections; [`Neighbour::judged`] says what came of it.
+    pub fn judge_neighbour(&self, state: &State, floor: usize) -> Neighbour {
+        let mut placing = Work::default();
+        let Ok((built, placement, matches)) = self.positioned(state, Rigour::Paper, &mut placing) else {
+            return Neighbour { placing, judged: None };
+        };
+        if matches.count() < floor {
+            return Neighbour { placing, judged: None };
+        }
+        let off_centre = OffCentre::of(&built, &placement);
+        let candidate = Candidate::judged(self.problem, self.settings, built, placement, matches, off_centre);
+        let mut fitting = Work::default();
+        let fitted = self.fit(candidate.clone(), &mut |_| true, &mut || false, &mut fitting);
+        Neighbour { placing, judged: Some(Judged { candidate, fitted, fitting }) }
+    }
+}
+
+/// A neighbour of the polish, judged ([`Fitter::judge_neighbour`]).
+pub struct Neighbour {
+    /// The work of placing it.
+    pub placing: Work,
+    /// `None` when it has no valid positions, or matches fewer detections than asked.
+    pub judged: Option<Judged>,
+}
+
+/// A placed neighbour as it is and fitted to the mask.
+pub struct Judged {
+    pub candidate: Candidate,
+    pub fitted: Candidate,
+    /// The work of judging and fitting it.
+    pub fitting: Work,
+}
+
+/// [`Fitter::judge_neighbour`] of each of `states`, in their order, on up to `threads`
+/// threads (this one among them). Each thread takes the next state not yet taken, so a
+/// slow neighbour holds up only its own thread.
+pub fn judge_all(fitter: Fitter<'_>, states: &[State], floor: usize, threads: usize) -> Vec<Neighbour> {
+    let threads = threads.clamp(1, states.len().max(1));
+    if threads == 1 {
+        return states.iter().map(|s| fitter.judge_neighbour(s, floor)).collect();
+    }
+    let next = AtomicUsize::new(0);
+    let work = || {
+        let mut done = Vec::new();
+        loop {
+            let i = next.fetch_add(1, Ordering::Relaxed);
+            let Some(state) = states.get(i) else { return done };
+            done.push((i, fitter.judge_neighbour(state, floor)));
+        }
+    };
+    let mut slots: Vec<Option<Neighbour>> = std::iter::repeat_with(|| None).take(states.len()).collect();
+    std::thread::scope(|scope| {
+        let helpers: Vec<_> = (1..threads).map(|_| scope.spawn(work)).collect();
+        let mut all = work();
+        for helper in helpers {
+            // A panic in a helper is a bug: raise it here, as the work would have in turn.
+            all.extend(helper.join().unwrap_or_else(|panic| std::panic::resume_unwind(panic)));
+        }
+        for (i, neighbour) in all {
+            slots[i] = Some(neighbour);
+        }
+    });
+    // Every index below the count was taken by exactly one thread.
+    slots.into_iter().map(|n| n.unwrap_or(Neighbour { placing: Work::default(), judged: None })).collect()
+}
