@@ -6,11 +6,15 @@
 //! and the settings, and they are most of a plan's time; ranking and the exact static check
 //! are not (and the check keeps a cache). So [`judge_all`] places, judges and fits a batch of
 //! neighbours on up to `threads` threads, and the search ranks them in their order, one by
-//! one, as if it had judged each in turn. What each thread does depends on nothing the
-//! others do, and the results come back in the batch's order: the plan is the same, bit for
-//! bit, whatever the number of threads.
+//! one, as if it had judged each in turn. The candidates the search sets aside to fit are
+//! fitted on a thread of their own while it goes on ([`Background`]). What each thread does
+//! depends on nothing the others do, and the results come back in order: the plan is the
+//! same, bit for bit, whatever the number of threads.
 
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::mpsc::{self, Receiver, Sender};
+use std::thread::Scope;
 
 use crate::foreground_fit::MaskEvidence;
 use crate::positions::{self, Goal, Placement, PlacementError, Rigour, place_towards};
@@ -145,6 +149,7 @@ impl Fitter<'_> {
 }
 
 /// A neighbour of the polish, judged ([`Fitter::judge_neighbour`]).
+#[derive(Clone)]
 pub struct Neighbour {
     /// The work of placing it.
     pub placing: Work,
@@ -152,7 +157,16 @@ pub struct Neighbour {
     pub judged: Option<Judged>,
 }
 
+impl Neighbour {
+    /// The same neighbour met again: its judgement, and no work.
+    pub fn again(&self) -> Neighbour {
+        let judged = self.judged.as_ref().map(|j| Judged { fitting: Work::default(), ..j.clone() });
+        Neighbour { placing: Work::default(), judged }
+    }
+}
+
 /// A placed neighbour as it is and fitted to the mask.
+#[derive(Clone)]
 pub struct Judged {
     pub candidate: Candidate,
     pub fitted: Candidate,
@@ -163,7 +177,7 @@ pub struct Judged {
 /// [`Fitter::judge_neighbour`] of each of `states`, in their order, on up to `threads`
 /// threads (this one among them). Each thread takes the next state not yet taken, so a
 /// slow neighbour holds up only its own thread.
-pub fn judge_all(fitter: Fitter<'_>, states: &[State], floor: usize, threads: usize) -> Vec<Neighbour> {
+pub fn judge_all(fitter: Fitter<'_>, states: &[&State], floor: usize, threads: usize) -> Vec<Neighbour> {
     let threads = threads.clamp(1, states.len().max(1));
     if threads == 1 {
         return states.iter().map(|s| fitter.judge_neighbour(s, floor)).collect();
@@ -191,4 +205,102 @@ pub fn judge_all(fitter: Fitter<'_>, states: &[State], floor: usize, threads: us
     });
     // Every index below the count was taken by exactly one thread.
     slots.into_iter().map(|n| n.unwrap_or(Neighbour { placing: Work::default(), judged: None })).collect()
+}
+
+/// What starts the thread of a [`Background`], and gives its two ends.
+type Spawn<'a> = Box<dyn FnOnce() -> Ends + 'a>;
+/// Where candidates go to the thread, and where their fits come back.
+type Ends = (Sender<Candidate>, Receiver<(Candidate, Work)>);
+
+/// Candidates fitted to the mask (unchecked) while the search goes on: the search sets aside
+/// some of its candidates to fit and rank when it stops ([`crate::search`]), and nothing it
+/// does before then depends on their fits. With a thread to spare they are fitted on it, the
+/// thread started at the first; otherwise each is fitted when the fits are asked for. Either
+/// way the fits come back in the order the candidates went in.
+pub struct Background<'a> {
+    fitter: Fitter<'a>,
+    spawn: Option<Spawn<'a>>,
+    ends: Option<Ends>,
+    /// Sent to the thread, not yet asked for.
+    sent: usize,
+    /// To fit here when asked for: there is no thread, or it ended.
+    queued: Vec<Candidate>,
+    /// Tells the thread to fit no more: nobody will ask for the fits.
+    abandoned: Arc<AtomicBool>,
+}
+
+impl<'a> Background<'a> {
+    /// Fits made here, when asked for.
+    pub fn here(fitter: Fitter<'a>) -> Background<'a> {
+        Background { fitter, spawn: None, ends: None, sent: 0, queued: Vec::new(), abandoned: Arc::default() }
+    }
+
+    /// Fits made on a thread of `scope`, started when the first candidate comes.
+    pub fn on_thread<'env>(fitter: Fitter<'a>, scope: &'a Scope<'a, 'env>) -> Background<'a> {
+        let abandoned = Arc::new(AtomicBool::new(false));
+        let stop = Arc::clone(&abandoned);
+        let spawn: Spawn<'a> = Box::new(move || {
+            let (jobs, inbox) = mpsc::channel::<Candidate>();
+            let (outbox, done) = mpsc::channel();
+            scope.spawn(move || {
+                for candidate in inbox {
+                    if stop.load(Ordering::Relaxed) {
+                        return;
+                    }
+                    let mut work = Work::default();
+                    let fitted = fitter.fit(candidate, &mut |_| true, &mut || false, &mut work);
+                    if outbox.send((fitted, work)).is_err() {
+                        return;
+                    }
+                }
+            });
+            (jobs, done)
+        });
+        Background { fitter, spawn: Some(spawn), ends: None, sent: 0, queued: Vec::new(), abandoned }
+    }
+
+    /// Starts fitting `candidate`.
+    pub fn submit(&mut self, candidate: Candidate) {
+        if let Some(spawn) = self.spawn.take() {
+            self.ends = Some(spawn());
+        }
+        // Once one is fitted here, all after it are, to keep their order.
+        let candidate = match &self.ends {
+            Some((jobs, _)) if self.queued.is_empty() => match jobs.send(candidate) {
+                Ok(()) => {
+                    self.sent += 1;
+                    return;
+                }
+                Err(unsent) => unsent.0,
+            },
+            _ => candidate,
+        };
+        self.queued.push(candidate);
+    }
+
+    /// The fits of every candidate submitted since last asked, in their order, and the work
+    /// each took.
+    pub fn fits(&mut self) -> Vec<(Candidate, Work)> {
+        let mut out = Vec::new();
+        if let Some((_, done)) = &self.ends {
+            for _ in 0..std::mem::take(&mut self.sent) {
+                // Only a panic on the thread ends it before it answers; the scope raises that
+                // panic when the search returns.
+                let Ok(fit) = done.recv() else { break };
+                out.push(fit);
+            }
+        }
+        for candidate in std::mem::take(&mut self.queued) {
+            let mut work = Work::default();
+            let fitted = self.fitter.fit(candidate, &mut |_| true, &mut || false, &mut work);
+            out.push((fitted, work));
+        }
+        out
+    }
+}
+
+impl Drop for Background<'_> {
+    fn drop(&mut self) {
+        self.abandoned.store(true, Ordering::Relaxed);
+    }
 }

@@ -22,13 +22,14 @@
 //! Everything random comes from one generator seeded with `seed`, and nothing depends on the
 //! clock unless a time limit is set, so the same inputs give the same plan.
 
+use std::collections::HashMap;
 use std::time::{Duration, Instant};
 
 use rand::rngs::SmallRng;
 use rand::{Rng, SeedableRng};
 
 use crate::evidence;
-use crate::fitting::{Fitter, Neighbour, Placed, Work, judge_all};
+use crate::fitting::{Background, Fitter, Neighbour, Placed, Work, judge_all};
 use crate::foreground_fit::Judgement;
 use crate::polish;
 use crate::positions::{Placement, PlacementError, Rigour};
@@ -139,14 +140,32 @@ pub fn untidiness(off_centre: &OffCentre, matches: &Matches) -> f64 {
     off_centre.squared_sum + matches.residual_m2
 }
 
-/// Whether candidate `c` ranks above `b`: it matches more detections, or as many with fewer
-/// contradictions, or as many with as few and is tidier.
+/// Whether candidate `c` ranks above `b` ([`Rank::above`]).
 fn ranks_above(c: &Candidate, b: &Candidate) -> bool {
-    let (count, best) = (c.matches.count(), b.matches.count());
-    count > best
-        || (count == best
-            && (c.contradictions < b.contradictions
-                || (c.contradictions == b.contradictions && tidier(c.untidiness, b.untidiness))))
+    Rank::of(c).above(Rank::of(b))
+}
+
+/// What ranks a candidate: the detections it matches, its contradictions and its untidiness.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Rank {
+    matched: usize,
+    contradictions: usize,
+    untidiness: f64,
+}
+
+impl Rank {
+    fn of(c: &Candidate) -> Rank {
+        Rank { matched: c.matches.count(), contradictions: c.contradictions, untidiness: c.untidiness }
+    }
+
+    /// Whether it ranks above `b`: it matches more detections, or as many with fewer
+    /// contradictions, or as many with as few and is tidier.
+    fn above(self, b: Rank) -> bool {
+        self.matched > b.matched
+            || (self.matched == b.matched
+                && (self.contradictions < b.contradictions
+                    || (self.contradictions == b.contradictions && tidier(self.untidiness, b.untidiness))))
+    }
 }
 
 /// Whether untidiness `a` is below `b` beyond [`UNTIDY_TIE_M2`].
@@ -231,16 +250,21 @@ pub struct Outcome {
 /// Runs the configured search on `problem`. `cancel` is polled between rollouts.
 pub fn search(problem: &Problem, settings: &Settings, cancel: &mut dyn FnMut() -> bool) -> Outcome {
     let started = Instant::now();
-    let mut run = Run::new(problem, settings, settings.planner.seed);
-    let stop = match settings.planner.search {
-        Search::Mcts => run.mcts(started, cancel),
-        Search::Random => run.random(started, cancel),
-    };
-    let stop = match stop {
-        StopReason::Cancelled | StopReason::TimeLimit => stop,
-        _ => run.finish(started, cancel).unwrap_or(stop),
-    };
-    Outcome { best: run.best, stats: run.stats, stop, elapsed_ms: started.elapsed().as_secs_f64() * 1e3 }
+    std::thread::scope(|scope| {
+        let mut run = Run::new(problem, settings, settings.planner.seed);
+        if settings.planner.threads > 1 {
+            run.asides = Background::on_thread(run.fitter(), scope);
+        }
+        let stop = match settings.planner.search {
+            Search::Mcts => run.mcts(started, cancel),
+            Search::Random => run.random(started, cancel),
+        };
+        let stop = match stop {
+            StopReason::Cancelled | StopReason::TimeLimit => stop,
+            _ => run.finish(started, cancel).unwrap_or(stop),
+        };
+        Outcome { best: run.best, stats: run.stats, stop, elapsed_ms: started.elapsed().as_secs_f64() * 1e3 }
+    })
 }
 
 #[derive(Default)]
@@ -284,6 +308,13 @@ struct Run<'a> {
     /// The best of the search's candidates that beat the best once fitted to the mask
     /// ([`Run::set_aside`]), polished too when the search stops.
     aside: Option<Candidate>,
+    /// The candidates set aside, being fitted ([`Run::set_aside`]), and the rank of the best
+    /// when each was.
+    asides: Background<'a>,
+    aside_bests: Vec<Rank>,
+    /// The polish's neighbours judged so far, by their steps, with the floor each was judged
+    /// at ([`Fitter::judge_neighbour`]).
+    met: HashMap<Vec<Action>, (usize, Neighbour)>,
     /// The structures the exact check found standing.
     standing: stability::Standing,
     stats: Stats,
@@ -305,6 +336,9 @@ impl<'a> Run<'a> {
             kept: 0,
             runner_up: None,
             aside: None,
+            asides: Background::here(Fitter { problem, settings }),
+            aside_bests: Vec::new(),
+            met: HashMap::new(),
             standing: stability::Standing::new(p.friction, p.stability_margin_m, p.check_prefixes),
             stats: Stats::default(),
             scratch: Scratch::default(),
@@ -686,8 +720,10 @@ impl<'a> Run<'a> {
     /// Nothing pulls a hidden primitive that carries nothing and rests on nothing detected,
     /// and the QP leaves it wherever the constraints allow, often where the mask shows
     /// table: a build the search judges worse is often the true one with its hidden
-    /// primitives out of place. If, fitted, it beats the best and stands, it is set aside
-    /// (the best of such) and polished when the search stops ([`Run::finish`]). It does not
+    /// primitives out of place. If, fitted, it beats the best (as the best was then) and
+    /// stands, it is set aside (the best of such) and polished when the search stops
+    /// ([`Run::finish`]); nothing before depends on its fit, which is made on a thread of its
+    /// own while the search goes on, if there is one ([`Background`]). It does not
     /// become the best: made the best, it stopped the search sooner, and the copies were
     /// worse (seeds 0 to 5 of the generated suite: 46.3 hidden primitives recovered of 84
     /// with 20 fits, against 48.2 without; set aside, 49.3 with 10 fits and 49.5 with 30).
@@ -702,12 +738,22 @@ impl<'a> Run<'a> {
             return;
         }
         self.stats.search_fits += 1;
-        let fitted = self.fit_candidate(candidate, false, &mut || false);
-        if self.beats(&fitted)
-            && self.aside.as_ref().is_none_or(|a| ranks_above(&fitted, a))
-            && self.stability(&fitted.state, &fitted.placement) == Stability::Stands
-        {
-            self.aside = Some(fitted);
+        self.aside_bests.extend(self.best.as_ref().map(Rank::of));
+        self.asides.submit(candidate);
+    }
+
+    /// Ranks the candidates set aside, fitted ([`Run::set_aside`]), in the order they were:
+    /// the best of those that beat the best of their time and stand is kept aside.
+    fn settle_asides(&mut self) {
+        let bests = std::mem::take(&mut self.aside_bests);
+        for ((fitted, work), best) in self.asides.fits().into_iter().zip(bests) {
+            self.count(work);
+            if Rank::of(&fitted).above(best)
+                && self.aside.as_ref().is_none_or(|a| ranks_above(&fitted, a))
+                && self.stability(&fitted.state, &fitted.placement) == Stability::Stands
+            {
+                self.aside = Some(fitted);
+            }
         }
     }
 
@@ -721,6 +767,7 @@ impl<'a> Run<'a> {
         }
         // One set aside before the search found a plan matching two detections more seldom
         // catches up with it; the polish claims one open detection at a time.
+        self.settle_asides();
         let count = self.best.as_ref().map_or(0, |b| b.matches.count());
         let aside = self.aside.take().filter(|a| a.matches.count() + 1 >= count)?;
         let done = self.best.replace(aside);
@@ -857,8 +904,29 @@ impl Run<'_> {
         // The best only gets better as the batch is ranked: a neighbour matching fewer
         // detections than it does now is not worth fitting.
         let floor = self.best.as_ref().map_or(0, |b| b.matches.count());
-        let threads = self.settings.planner.threads;
-        for (i, neighbour) in judge_all(self.fitter(), states, floor, threads).into_iter().enumerate() {
+        // A neighbour is judged once in a search: the runner-up's polish, and the next round
+        // of one, meet many again. Those not met yet are judged together, on the threads.
+        let met =
+            |run: &Run, steps: &[Action]| run.met.get(steps).is_some_and(|(at, n)| n.judged.is_some() || *at <= floor);
+        let mut fresh: Vec<&State> = Vec::new();
+        for state in states {
+            if !met(self, &state.steps) && fresh.iter().all(|f| f.steps != state.steps) {
+                fresh.push(state);
+            }
+        }
+        let judged = judge_all(self.fitter(), &fresh, floor, self.settings.planner.threads);
+        // The work is counted once, where the neighbour was judged.
+        let mut unpaid: Vec<Option<Neighbour>> = Vec::with_capacity(fresh.len());
+        for (state, neighbour) in fresh.iter().zip(judged) {
+            self.met.insert(state.steps.clone(), (floor, neighbour.again()));
+            unpaid.push(Some(neighbour));
+        }
+        let mut neighbours = Vec::with_capacity(states.len());
+        for state in states {
+            let paid = fresh.iter().position(|f| f.steps == state.steps).and_then(|i| unpaid[i].take());
+            neighbours.extend(paid.or_else(|| self.met.get(&state.steps).map(|(_, n)| n.again())));
+        }
+        for (i, neighbour) in neighbours.into_iter().enumerate() {
             if i > 0
                 && let Some(stop) = interruption(limit, started, cancel)
             {

@@ -58,13 +58,16 @@ fn the_same_scene_settings_and_seed_give_the_same_plan_bit_for_bit() {
     assert_eq!(other.status, PlanStatus::Solved);
 }
 
-/// The polish's neighbours are judged on several threads; the plan, and every counter of the
-/// search, is the same whatever their number. B and C and a generated scene whose polish
-/// places over two hundred neighbours.
+/// The polish's neighbours are judged on several threads, and the candidates the search
+/// sets aside are fitted on one of their own; the plan, and every counter of the search, is
+/// the same whatever their number. B and C, a generated scene whose polish places over two
+/// hundred neighbours, and one whose search sets ten candidates aside.
 #[test]
 fn the_plan_does_not_depend_on_the_number_of_threads() {
     let mut scenes = structures().split_off(1);
     scenes.push(suite::generated(10));
+    scenes.push(suite::generated(12));
+    let mut set_aside = 0;
     for s in &scenes {
         let run = |threads: usize| {
             let settings = Settings::default().with(|p| p.threads = threads);
@@ -74,10 +77,12 @@ fn the_plan_does_not_depend_on_the_number_of_threads() {
         };
         let one = run(1);
         assert!(one.1.polish_moves > 0 && one.1.fitted > 0, "{}: {:?}", s.name, one.1);
+        set_aside += one.1.search_fits;
         for threads in [2, 3] {
             assert_eq!(run(threads), one, "{} on {threads} threads", s.name);
         }
     }
+    assert!(set_aside >= 10, "{set_aside} candidates set aside");
 }
 
 #[test]

@@ -557,8 +557,10 @@ pub struct PlannerSection {
     /// counts a plainly visible inferred primitive as a contradiction even where the mask
     /// shows one. Without a mask, `inferred_visible_max` always holds.
     pub mask_overrules_visibility: bool,
-    /// Threads that place, judge and fit the polish's neighbours (at least 1). The plan is
-    /// the same, bit for bit, whatever the number: only its time depends on it.
+    /// Threads that place, judge and fit the polish's neighbours (at least 1); with two or
+    /// more, the candidates the search sets aside are fitted on one of their own while it
+    /// goes on. The plan is the same, bit for bit, whatever the number: only its time
+    /// depends on it.
     pub threads: usize,
 }
 
