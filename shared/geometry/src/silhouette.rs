@@ -140,11 +140,7 @@ impl Silhouette {
     pub fn render(&self, camera: &Camera, boxes: &[WorldBox]) -> Foreground {
         let mut mask = self.blank.clone();
         for b in boxes {
-            self.runs(camera, b, |row, first, last| {
-                for col in first..=last {
-                    mask.set(col, row, true);
-                }
-            });
+            self.runs(camera, b, |row, first, last| mask.set_run(row, first, last));
         }
         mask
     }

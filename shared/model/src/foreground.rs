@@ -105,6 +105,23 @@ impl Foreground {
         }
     }
 
+    /// Makes cells `first..=last` of `row` foreground (those inside the grid), a word of
+    /// cells at a time.
+    pub fn set_run(&mut self, row: u32, first: u32, last: u32) {
+        if row >= self.rows || first >= self.cols || first > last {
+            return;
+        }
+        let base = row as usize * self.cols as usize;
+        let (mut i, end) = (base + first as usize, base + last.min(self.cols - 1) as usize + 1);
+        while i < end {
+            let (word, bit) = (i / 64, i % 64);
+            let n = (64 - bit).min(end - i);
+            let ones = if n == 64 { u64::MAX } else { ((1u64 << n) - 1) << bit };
+            self.bits[word] |= ones;
+            i += n;
+        }
+    }
+
     /// Makes every cell background.
     pub fn clear(&mut self) {
         self.bits.fill(0);
@@ -260,6 +277,22 @@ mod tests {
         assert_eq!(Foreground::from_json(&json).unwrap(), m);
         assert_eq!(Foreground::from_words(4, 10, 7, m.words()).unwrap(), m);
         assert_eq!(m.cell_center(1, 2), (6.0, 10.0));
+    }
+
+    /// A run sets the cells one by one would, across words and clipped to the grid.
+    #[test]
+    fn a_run_sets_what_its_cells_would() {
+        let (cols, rows) = (97, 5);
+        for (row, first, last) in [(0, 0, 96), (1, 3, 3), (2, 60, 130), (3, 10, 5), (4, 63, 64), (7, 0, 9)] {
+            let mut by_run = Foreground::empty(4, cols, rows).unwrap();
+            by_run.set(1, 0, true);
+            let mut by_cell = by_run.clone();
+            by_run.set_run(row, first, last);
+            for col in first..=last {
+                by_cell.set(col, row, true);
+            }
+            assert_eq!(by_run, by_cell, "row {row}, {first}..={last}");
+        }
     }
 
     #[test]
