@@ -128,12 +128,18 @@ fn cast(
     // The boxes that may stand in front, with their index (a tie in distance goes to the
     // lower index, as in `first_hit`). One partly behind the camera is kept.
     let overlaps = |r: (f64, f64, f64, f64)| r.0 < u1 && r.2 > u0 && r.1 < v1 && r.3 > v0;
-    let occluders: Vec<(usize, Aabb)> = boxes
+    let occluders: Vec<Occluder> = boxes
         .iter()
         .enumerate()
-        .filter(|&(k, b)| k != target && projected_rect_from(camera, &camera_from_world, b).is_none_or(overlaps))
-        .map(|(k, b)| (k, aabb(b)))
+        .filter(|&(k, _)| k != target)
+        .filter_map(|(k, b)| {
+            let rect = projected_rect_from(camera, &camera_from_world, b);
+            rect.is_none_or(overlaps).then(|| Occluder { index: k, shape: aabb(b), rect })
+        })
         .collect();
+    // Per column of rays, the occluders whose rectangle it crosses: a ray through a pixel
+    // outside a box's projected rectangle cannot meet the box.
+    let mut in_column: Vec<&Occluder> = Vec::with_capacity(occluders.len());
     let shape = aabb(&boxes[target]);
     let n = samples.max(1);
     // Columns by a stride coprime with their count, so that each next one lies far from the
@@ -142,16 +148,18 @@ fn cast(
     let mut result = Visibility { covered: 0, seen: 0 };
     for k in 0..n {
         let i = (k * stride) % n;
+        let u = u0 + (u1 - u0) * (i as f64 + 0.5) / n as f64;
+        in_column.clear();
+        in_column.extend(occluders.iter().filter(|o| o.may_cover(u, None)));
         for j in 0..n {
-            let u = u0 + (u1 - u0) * (i as f64 + 0.5) / n as f64;
             let v = v0 + (v1 - v0) * (j as f64 + 0.5) / n as f64;
             let (origin, dir) = pixel_ray(camera, u, v);
             let ray = Ray::new(parry_convert::point(&origin), parry_convert::vector(&dir));
             let Some(t) = shape.cast_local_ray(&ray, f64::MAX, true) else { continue };
             result.covered += 1;
-            let hidden = occluders
-                .iter()
-                .any(|(k, s)| s.cast_local_ray(&ray, t, true).is_some_and(|tk| tk < t || (tk == t && *k < target)));
+            let hidden = in_column.iter().filter(|o| o.may_cover(u, Some(v))).any(|o| {
+                o.shape.cast_local_ray(&ray, t, true).is_some_and(|tk| tk < t || (tk == t && o.index < target))
+            });
             if !hidden {
                 result.seen += 1;
             }
@@ -161,6 +169,27 @@ fn cast(
         }
     }
     result
+}
+
+/// A pixel this far outside a box's projected rectangle is surely outside its projection
+/// (px): far above the rounding of a projection, far below a pixel.
+const RECT_MARGIN_PX: f64 = 1e-3;
+
+/// A box that may stand in front of the one whose visibility [`cast`] samples.
+struct Occluder {
+    /// Its index among the boxes (a tie in distance goes to the lower).
+    index: usize,
+    shape: Aabb,
+    /// Its projected rectangle, `None` when it lies partly behind the camera.
+    rect: Option<(f64, f64, f64, f64)>,
+}
+
+impl Occluder {
+    /// Whether the ray through pixel `(u, v)` may meet it (`v` unknown: any in the column).
+    fn may_cover(&self, u: f64, v: Option<f64>) -> bool {
+        let m = RECT_MARGIN_PX;
+        self.rect.is_none_or(|r| u >= r.0 - m && u <= r.2 + m && v.is_none_or(|v| v >= r.1 - m && v <= r.3 + m))
+    }
 }
 
 fn gcd(a: usize, b: usize) -> usize {
@@ -241,16 +270,75 @@ mod tests {
         assert!((u - 320.0).abs() < 1e-9 && (v - 240.0).abs() < 1e-9);
     }
 
+    /// Numbers uniform in [0, 1) from `seed`, the same on every run.
+    fn uniform(mut seed: u64) -> impl FnMut() -> f64 {
+        move || {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        }
+    }
+
+    /// The same rays as [`visibility`] casts, each against every box ([`first_hit`]): the
+    /// occluders it skips for a ray (outside their projected rectangles) are never the ones
+    /// the ray meets first. One box stands partly behind the camera, and is never skipped.
+    fn by_first_hit(camera: &Camera, boxes: &[WorldBox], target: usize, n: usize) -> Visibility {
+        let Some((u0, v0, u1, v1)) = projected_rect(camera, &boxes[target]) else {
+            return Visibility { covered: 0, seen: 0 };
+        };
+        let (u0, v0) = (u0.max(0.0), v0.max(0.0));
+        let (u1, v1) = (u1.min(camera.width as f64), v1.min(camera.height as f64));
+        let mut result = Visibility { covered: 0, seen: 0 };
+        if u1 <= u0 || v1 <= v0 {
+            return result;
+        }
+        for i in 0..n {
+            for j in 0..n {
+                let u = u0 + (u1 - u0) * (i as f64 + 0.5) / n as f64;
+                let v = v0 + (v1 - v0) * (j as f64 + 0.5) / n as f64;
+                let (origin, dir) = pixel_ray(camera, u, v);
+                let ray = Ray::new(parry_convert::point(&origin), parry_convert::vector(&dir));
+                if aabb(&boxes[target]).cast_local_ray(&ray, f64::MAX, true).is_none() {
+                    continue;
+                }
+                result.covered += 1;
+                result.seen += usize::from(first_hit(boxes, &origin, &dir).is_some_and(|(k, _)| k == target));
+            }
+        }
+        result
+    }
+
+    #[test]
+    fn skipping_occluders_outside_their_rectangles_changes_no_ray() {
+        let cam = camera();
+        let mut next = uniform(5);
+        let behind = WorldBox::new(Vector3::new(0.0, -0.9, 0.14), Vector3::new(0.08, 0.15, 0.045));
+        let (mut partly, mut blocked) = (0, 0);
+        for _ in 0..100 {
+            let mut boxes: Vec<WorldBox> = (0..6)
+                .map(|_| {
+                    let center = Vector3::new(-0.15 + 0.3 * next(), -0.1 + 0.3 * next(), 0.05 + 0.2 * next());
+                    WorldBox::new(center, Vector3::new(0.01 + 0.04 * next(), 0.01 + 0.04 * next(), 0.03 * next()))
+                })
+                .collect();
+            boxes.push(behind);
+            for target in 0..boxes.len() - 1 {
+                let sampled = visibility(&cam, &boxes, target, 16);
+                assert_eq!(sampled, by_first_hit(&cam, &boxes, target, 16), "box {target} of {boxes:?}");
+                partly += usize::from(sampled.seen > 0 && sampled.seen < sampled.covered);
+                let without: Vec<WorldBox> = boxes[..boxes.len() - 1].to_vec();
+                blocked += usize::from(visibility(&cam, &without, target, 16).seen > sampled.seen);
+            }
+        }
+        assert!(projected_rect(&cam, &behind).is_none());
+        assert!(partly > 50 && blocked > 20, "only {partly} boxes partly hidden, {blocked} by the one behind");
+    }
+
     /// Deciding a threshold from some of the rays gives the answer all of them give, at the
     /// thresholds the planner uses, at the fractions the rays give exactly, and either side.
     #[test]
     fn a_threshold_decided_early_is_the_one_every_ray_decides() {
         let cam = camera();
-        let mut seed = 11u64;
-        let mut next = || {
-            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-            (seed >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut next = uniform(11);
         let (mut between, mut decided) = (0, 0);
         for _ in 0..200 {
             let boxes: Vec<WorldBox> = (0..5)
