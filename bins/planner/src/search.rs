@@ -6,9 +6,10 @@
 //! random operators until every primitive is placed. Its reward is backpropagated. The search
 //! stops at the first valid plan that matches every target that can be matched without
 //! contradicting the image ([`crate::evidence`]), when the rollout budget is spent, when the
-//! tree is exhausted, or (with `patience_rollouts`, or `evidence_patience_rollouts` once
-//! every target that can be matched is) when the best plan has not improved for that many
-//! rollouts. Candidates that would become the best
+//! tree is exhausted, with `patience_rollouts` when no plan has matched more detections
+//! for that many rollouts, or with `evidence_patience_rollouts` (once every target that can
+//! be matched is) when the best plan has not improved for that many. Candidates that would
+//! become the best
 //! plan pass the exact static check first; one that falls is placed once more under the
 //! stricter [`Rigour::LoadPaths`] constraints, and scores 0 if it still falls.
 //!
@@ -17,7 +18,10 @@
 //! support, the inferred primitive placed next is one whose top a blocked detection could
 //! rest on, directly or on a stack of the inferred primitives left ([`State::wanted_tops`]),
 //! the lowest detection first: the hidden supports of a structure get built, bottom up,
-//! where a random operator rarely builds them.
+//! where a random operator rarely builds them. A detection that could only rest on one
+//! inferred support, and is long enough to bridge two, waits half the time for a second
+//! ([`waits_for_a_second_leg`]): otherwise the first hidden leg built always carries it
+//! alone (structure B, two hidden pillars under a brick: 38±32 rollouts against 70±44).
 //!
 //! Everything random comes from one generator seeded with `seed`, and nothing depends on the
 //! clock unless a time limit is set, so the same inputs give the same plan.
@@ -37,7 +41,7 @@ use crate::problem::Problem;
 use crate::reward::Matches;
 use crate::settings::{Search, Settings};
 use crate::stability::{self, Stability};
-use crate::strips::{Action, Item, Rules, State, SupportKind};
+use crate::strips::{Action, Item, Rules, State, Support, SupportKind};
 
 const UCT_C: f64 = std::f64::consts::SQRT_2;
 
@@ -237,6 +241,11 @@ pub struct Stats {
     pub fitted: u64,
     /// The search's candidates fitted to the mask to be set aside ([`Run::set_aside`]).
     pub search_fits: u64,
+    /// The rollout at which the search's best came to match as many detections as it does:
+    /// what `patience_rollouts` counts from. A tidier build, or one contradicting the image
+    /// less, improves the best without resetting it; the search for those has a patience of
+    /// its own (`evidence_patience_rollouts`).
+    pub matched_at: u64,
 }
 
 #[derive(Clone, Debug)]
@@ -365,9 +374,10 @@ impl<'a> Run<'a> {
         }
         if let Some(best) = &self.best {
             let since = self.stats.rollouts - self.best_at;
+            let since_matched = self.stats.rollouts - self.stats.matched_at;
             let patience = s.planner.patience_rollouts;
             let evidence = s.planner.evidence_patience_rollouts;
-            if (patience > 0 && since >= patience)
+            if (patience > 0 && since_matched >= patience)
                 || (evidence > 0 && best.matches.count() >= self.problem.matchable && since >= evidence)
             {
                 return Some(StopReason::Patience);
@@ -502,6 +512,13 @@ impl<'a> Run<'a> {
                     state.supports_for(problem, &self.rules, *item, None, &mut self.scratch.actions);
                     let actions = &mut self.scratch.actions;
                     if actions.is_empty() {
+                        continue;
+                    }
+                    // One that could only rest on a single inferred support, and could bridge
+                    // two, waits half the time for a second to be built beside it: hidden
+                    // supports are often a bridge's legs, and the first leg built would
+                    // otherwise always carry the detection alone.
+                    if waits_for_a_second_leg(problem, state, actions) && self.rng.random_bool(0.5) {
                         continue;
                     }
                     let pick = actions[self.rng.random_range(0..actions.len())];
@@ -709,6 +726,9 @@ impl<'a> Run<'a> {
             && candidate.contradictions == 0
         {
             self.success_at = Some(self.stats.rollouts);
+        }
+        if self.best.as_ref().is_none_or(|b| candidate.matches.count() > b.matches.count()) {
+            self.stats.matched_at = self.stats.rollouts;
         }
         self.runner_up = self.best.replace(candidate);
         self.best_at = self.stats.rollouts;
@@ -983,6 +1003,24 @@ pub fn random_build(problem: &Problem, settings: &Settings, seed: u64) -> State 
     let mut state = State::new();
     run.complete_randomly(&mut state);
     state
+}
+
+/// Whether a detection whose admissible operators are `actions` could only rest on one
+/// inferred support, of a type with a primitive to spare, narrower than half the detection
+/// is long: it could bridge two such.
+fn waits_for_a_second_leg(problem: &Problem, state: &State, actions: &[Action]) -> bool {
+    let length = |p: u8| {
+        let half = problem.types[problem.prims[p as usize].ty].half(state.rotated(p));
+        half.x.max(half.y)
+    };
+    actions.iter().all(|a| match a.support {
+        Support::On(s) => {
+            let ty = problem.prims[s as usize].ty;
+            let half = problem.types[ty].half(state.rotated(s));
+            state.target_of(s).is_none() && state.spare(problem, ty) > 0 && 2.0 * half.x.min(half.y) < length(a.prim)
+        }
+        _ => false,
+    })
 }
 
 fn uct(node: &Node, parent_visits: f64) -> f64 {

@@ -493,7 +493,9 @@ pub struct PlannerSection {
     pub descent_clearance_m: f64,
     /// An estimate whose roll or pitch exceeds this is an outlier (degrees).
     pub max_tilt_deg: f64,
-    /// Once a valid plan exists, stop after this many rollouts without improvement (0: never).
+    /// Once a valid plan exists, stop after this many rollouts without one matching more
+    /// detections (0: never). A tidier plan, or one contradicting the image less, does not
+    /// count: `evidence_patience_rollouts` waits for those.
     pub patience_rollouts: u64,
     /// Negative evidence, when the scene has a camera: an inferred primitive the camera would
     /// see more of than this fraction (of its projected area) contradicts the image, as it
