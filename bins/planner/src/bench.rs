@@ -11,11 +11,11 @@ use std::time::Instant;
 
 use copycell_model::Plan;
 
-use crate::fidelity::{Fidelity, TOLERANCE_M, fidelity, true_build_plan};
+use crate::fidelity::{Fidelity, TOLERANCE_M, fidelity, true_build};
 use crate::plan_output::solve;
 use crate::positions;
 use crate::problem::Problem;
-use crate::search::{self, Outcome};
+use crate::search::{self, Candidate, Outcome, ranks_above};
 use crate::settings::{QpForm, Reward, Search, Settings};
 use crate::suite::{self, BenchScene};
 use crate::verify::verify;
@@ -32,6 +32,8 @@ pub struct Run {
     pub failure: Option<String>,
     /// What the plan recovers of the ground truth ([`crate::fidelity`]).
     pub fidelity: Fidelity,
+    /// The candidate the plan came from.
+    pub best: Option<Candidate>,
 }
 
 /// Plans `scene` once and judges the plan by the same settings.
@@ -57,6 +59,7 @@ pub fn run_judged(scene: &BenchScene, settings: &Settings, judges: &[&Settings])
                 reward_per_rollout: outcome.stats.reward_sum / rollouts,
                 failure,
                 fidelity: fidelity(&scene.synth, &plan, TOLERANCE_M),
+                best: outcome.best.clone(),
             }
         })
         .collect()
@@ -417,15 +420,22 @@ pub fn bench(options: &BenchOptions, base: &Settings) -> String {
         }
         // The ceiling: the true build, placed (and fitted to the mask) as this planner
         // places any build, with and without the mask.
-        for (name, settings) in [("with the mask", base), ("camera only", &unmasked)] {
+        // Of the scenes whose plan misses a hidden primitive, those where the planner's own
+        // ranking puts the true build above the plan: there the search did not reach it.
+        for (name, settings, planned) in [("with the mask", base, &runs), ("camera only", &unmasked, &unmasked_runs)] {
             let (mut fid, mut hidden, mut hidden_total, mut unplaced) = (Vec::new(), 0, 0, Vec::new());
-            for k in 0..options.generated {
+            let (mut missing, mut unreached) = (0, 0);
+            for (k, ran) in planned.iter().enumerate().take(options.generated) {
                 let g = suite::generated(k);
-                match true_build_plan(&g.synth, settings) {
-                    Some(plan) => {
+                match true_build(&g.synth, settings) {
+                    Some((plan, truth)) => {
                         let f = fidelity(&g.synth, &plan, TOLERANCE_M);
                         fid.push(f.copy());
                         (hidden, hidden_total) = (hidden + f.hidden_recovered, hidden_total + f.hidden_total);
+                        if ran.fidelity.hidden_recovered < ran.fidelity.hidden_total {
+                            missing += 1;
+                            unreached += usize::from(ran.best.as_ref().is_some_and(|b| ranks_above(&truth, b)));
+                        }
                     }
                     None => unplaced.push(g.name),
                 }
@@ -442,6 +452,11 @@ pub fn bench(options: &BenchOptions, base: &Settings) -> String {
                     "({name}: the QP could not place the true build of {unplaced:?}, left out of its ceiling)"
                 );
             }
+            let _ = writeln!(
+                out,
+                "({name}: of the {missing} plans that miss a hidden primitive, {unreached} rank below the true build \
+                 by the planner's own ranking: the search did not reach it)"
+            );
         }
         if options.suite_seeds > 1 {
             out += &over_seeds(options, base, runs);

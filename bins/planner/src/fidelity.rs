@@ -102,6 +102,12 @@ fn augment(t: usize, candidates: &[Vec<usize>], owner: &mut [Option<usize>], vis
 /// Another build may now and then recover a little more, where the QP's pull on a hidden
 /// primitive happens to land it nearer the truth. `None` if the QP cannot place it.
 pub fn true_build_plan(synth: &Synthesized, settings: &Settings) -> Option<Plan> {
+    true_build(synth, settings).map(|(plan, _)| plan)
+}
+
+/// [`true_build_plan`], and the true build as a candidate, judged and fitted as the
+/// search's are: what the planner's own ranking says of it ([`crate::search::ranks_above`]).
+pub fn true_build(synth: &Synthesized, settings: &Settings) -> Option<(Plan, Candidate)> {
     let problem = Problem::new(&synth.scene, settings).ok()?;
     let state = truth_build(synth, &problem);
     let placement = place_as(&problem, settings, &state, Rigour::Paper).ok()?;
@@ -109,8 +115,9 @@ pub fn true_build_plan(synth: &Synthesized, settings: &Settings) -> Option<Plan>
     let matches = Matches::of(&problem, &state, &placement);
     let off_centre = OffCentre::of(&state, &placement);
     let best = fitted(&problem, settings, Candidate::judged(&problem, settings, state, placement, matches, off_centre));
-    let outcome = Outcome { best: Some(best), stats: Stats::default(), stop: StopReason::Matched, elapsed_ms: 0.0 };
-    Some(to_plan(&problem, settings, &outcome))
+    let outcome =
+        Outcome { best: Some(best.clone()), stats: Stats::default(), stop: StopReason::Matched, elapsed_ms: 0.0 };
+    Some((to_plan(&problem, settings, &outcome), best))
 }
 
 #[cfg(test)]
@@ -163,9 +170,13 @@ mod tests {
         // C: the rear arch is hidden, its legs under the deck; placed by the planner's own
         // QP the true build recovers all of it, detected and hidden.
         let c = &suite::paper_structures()[2];
-        let plan = true_build_plan(&c.synth, &Settings::default()).unwrap();
+        let (plan, truth) = true_build(&c.synth, &Settings::default()).unwrap();
         let f = fidelity(&c.synth, &plan, TOLERANCE_M);
         assert_eq!(plan.steps.len(), c.synth.truth.prims.len());
+        // As a candidate it matches every detection and contradicts nothing; the ranking
+        // puts nothing above itself.
+        assert_eq!((truth.matches.count(), truth.contradictions), (c.synth.scene.target.len(), 0));
+        assert!(!crate::search::ranks_above(&truth, &truth));
         assert!(f.hidden_total > 0);
         assert_eq!((f.recovered, f.hidden_recovered), (f.total, f.hidden_total), "{f:?}");
     }

@@ -144,8 +144,9 @@ pub fn untidiness(off_centre: &OffCentre, matches: &Matches) -> f64 {
     off_centre.squared_sum + matches.residual_m2
 }
 
-/// Whether candidate `c` ranks above `b` ([`Rank::above`]).
-fn ranks_above(c: &Candidate, b: &Candidate) -> bool {
+/// Whether candidate `c` ranks above `b` ([`Rank::above`]): it matches more detections, or
+/// as many with fewer contradictions, or as many with as few and is tidier.
+pub fn ranks_above(c: &Candidate, b: &Candidate) -> bool {
     Rank::of(c).above(Rank::of(b))
 }
 
