@@ -1010,15 +1010,14 @@ pub fn random_build(problem: &Problem, settings: &Settings, seed: u64) -> State 
 /// inferred support, of a type with a primitive to spare, narrower than half the detection
 /// is long: it could bridge two such.
 fn waits_for_a_second_leg(problem: &Problem, state: &State, actions: &[Action]) -> bool {
-    let length = |p: u8| {
-        let half = problem.types[problem.prims[p as usize].ty].half(state.rotated(p));
-        half.x.max(half.y)
-    };
+    // Widths and lengths in plan view, whichever way each is turned.
+    let size = |p: u8| problem.types[problem.prims[p as usize].ty].size;
     actions.iter().all(|a| match a.support {
         Support::On(s) => {
-            let ty = problem.prims[s as usize].ty;
-            let half = problem.types[ty].half(state.rotated(s));
-            state.target_of(s).is_none() && state.spare(problem, ty) > 0 && 2.0 * half.x.min(half.y) < length(a.prim)
+            let (leg, long) = (size(s), size(a.prim));
+            state.target_of(s).is_none()
+                && state.spare(problem, problem.prims[s as usize].ty) > 0
+                && leg.x.min(leg.y) < long.x.max(long.y) / 2.0
         }
         _ => false,
     })

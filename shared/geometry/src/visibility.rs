@@ -320,12 +320,12 @@ mod tests {
                     WorldBox::new(center, Vector3::new(0.01 + 0.04 * next(), 0.01 + 0.04 * next(), 0.03 * next()))
                 })
                 .collect();
+            let without = boxes.clone();
             boxes.push(behind);
-            for target in 0..boxes.len() - 1 {
+            for target in 0..without.len() {
                 let sampled = visibility(&cam, &boxes, target, 16);
                 assert_eq!(sampled, by_first_hit(&cam, &boxes, target, 16), "box {target} of {boxes:?}");
                 partly += usize::from(sampled.seen > 0 && sampled.seen < sampled.covered);
-                let without: Vec<WorldBox> = boxes[..boxes.len() - 1].to_vec();
                 blocked += usize::from(visibility(&cam, &without, target, 16).seen > sampled.seen);
             }
         }
