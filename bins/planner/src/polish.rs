@@ -10,6 +10,10 @@
 //! with the hidden brick under a column, gives the column the height at which a detection
 //! left out takes the brick above ([`claim`]). These moves list such neighbours; the search
 //! places and scores them as it does its rollouts, and keeps one only if it beats the best.
+//! Optionally ([`Reach::RelocateLeaves`]) a hidden primitive that carries nothing may also
+//! move to any other support, at any height, turned either way: the rollout that placed it
+//! put it where no detection needed it, often on the table, where the mask shows it bridging
+//! two detected primitives or standing beside one.
 
 use copycell_geometry::Axis;
 
@@ -33,13 +37,26 @@ pub enum Move {
     /// Rest primitive `prim`, detected or inferred, on `support` instead, at the same
     /// height, so that nothing above it moves up or down.
     Rest { prim: u8, support: Support },
+    /// Move inferred primitive `prim`, which carries nothing, onto `support` at whatever
+    /// height that gives, turned as `rotated` says ([`Reach::RelocateLeaves`]).
+    Relocate { prim: u8, support: Support, rotated: bool },
 }
 
-/// Every move on `state`, in a fixed order: turns of its inferred primitives first (they
-/// keep every height), then exchanges of them, then new supports for any primitive.
+/// How far the polish's moves reach.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Reach {
+    /// Turns, exchanges and new supports at the same height.
+    Local,
+    /// Those, and every other support for an inferred primitive that carries nothing.
+    RelocateLeaves,
+}
+
+/// Every move on `state` within `reach`, in a fixed order: turns of its inferred primitives
+/// first (they keep every height), then exchanges of them, then relocations of those that
+/// carry nothing (with [`Reach::RelocateLeaves`]), then new supports for any primitive.
 /// `placement` is where the build stands, which tells a new bridge's lower support from its
 /// higher.
-pub fn moves(problem: &Problem, state: &State, placement: &Placement) -> Vec<Move> {
+pub fn moves(problem: &Problem, state: &State, placement: &Placement, reach: Reach) -> Vec<Move> {
     let inferred: Vec<&Action> = state.steps.iter().filter(|a| a.target.is_none()).collect();
     let square = |a: &Action| problem.types[problem.prims[a.prim as usize].ty].square;
     let mut out: Vec<Move> = inferred.iter().filter(|a| !square(a)).map(|a| Move::Turn { prim: a.prim }).collect();
@@ -57,6 +74,32 @@ pub fn moves(problem: &Problem, state: &State, placement: &Placement) -> Vec<Mov
     for a in &state.steps {
         for b in a.support.supports() {
             carries[b as usize] = true;
+        }
+    }
+    // Which of two supports is a bridge's lower, by where the build stands.
+    let along = |axis: Axis, b: u8, c: u8| {
+        let k = axis.index();
+        let (cb, cc) = (placement.centers[b as usize][k], placement.centers[c as usize][k]);
+        let (low, high) = if cb <= cc { (b, c) } else { (c, b) };
+        Support::Along { axis, low, high }
+    };
+    if reach == Reach::RelocateLeaves {
+        for a in state.steps.iter().filter(|a| a.target.is_none() && !carries[a.prim as usize]) {
+            let clear: Vec<u8> = (0..n as u8).filter(|&b| b != a.prim && !carries[b as usize]).collect();
+            let mut supports = vec![Support::Table];
+            supports.extend(clear.iter().map(|&b| Support::On(b)));
+            for (i, &b) in clear.iter().enumerate() {
+                for &c in clear[i + 1..]
+                    .iter()
+                    .filter(|&&c| (state.top(problem, b) - state.top(problem, c)).abs() <= SAME_HEIGHT_M)
+                {
+                    supports.extend(Axis::BOTH.map(|axis| along(axis, b, c)));
+                }
+            }
+            let turns: &[bool] = if square(a) { &[false] } else { &[false, true] };
+            for support in supports.into_iter().filter(|&s| s != a.support) {
+                out.extend(turns.iter().map(|&rotated| Move::Relocate { prim: a.prim, support, rotated }));
+            }
         }
     }
     for a in &state.steps {
@@ -85,10 +128,7 @@ pub fn moves(problem: &Problem, state: &State, placement: &Placement) -> Vec<Mov
         for (i, &b) in legs.iter().enumerate() {
             for &c in &legs[i + 1..] {
                 for axis in Axis::BOTH {
-                    let k = axis.index();
-                    let (cb, cc) = (placement.centers[b as usize][k], placement.centers[c as usize][k]);
-                    let (low, high) = if cb <= cc { (b, c) } else { (c, b) };
-                    rest(Support::Along { axis, low, high });
+                    rest(along(axis, b, c));
                 }
             }
         }
@@ -123,7 +163,7 @@ pub fn apply(problem: &Problem, rules: &Rules, state: &State, mv: Move) -> Optio
     };
     let changed = state.steps.iter().map(|step| {
         let support = match (mv, step.support) {
-            (Move::Rest { prim, support }, _) if prim == step.prim => support,
+            (Move::Rest { prim, support } | Move::Relocate { prim, support, .. }, _) if prim == step.prim => support,
             (_, Support::Table) => Support::Table,
             (_, Support::On(b)) => Support::On(swap(b)),
             (_, Support::Along { axis, low, high }) => Support::Along { axis, low: swap(low), high: swap(high) },
@@ -131,7 +171,10 @@ pub fn apply(problem: &Problem, rules: &Rules, state: &State, mv: Move) -> Optio
         let prim = swap(step.prim);
         // A square primitive in a turned one's place is not turned; one of another type in a
         // detection's place no longer matches it.
-        let turned = step.rotated != matches!(mv, Move::Turn { prim } if prim == step.prim);
+        let turned = match mv {
+            Move::Relocate { prim, rotated, .. } if prim == step.prim => rotated,
+            _ => step.rotated != matches!(mv, Move::Turn { prim } if prim == step.prim),
+        };
         let rotated = turned && !problem.types[problem.prims[prim as usize].ty].square;
         let target = step.target.filter(|_| prim == step.prim);
         Action { prim, target, rotated, support }

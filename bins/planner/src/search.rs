@@ -35,7 +35,7 @@ use rand::{Rng, SeedableRng};
 use crate::evidence;
 use crate::fitting::{Background, Fitter, Neighbour, Placed, Work, judge_all};
 use crate::foreground_fit::Judgement;
-use crate::polish;
+use crate::polish::{self, Reach};
 use crate::positions::{Placement, PlacementError, Rigour};
 use crate::problem::Problem;
 use crate::reward::Matches;
@@ -238,6 +238,10 @@ pub struct Stats {
     /// Builds the polish placed ([`crate::polish`]), and how many of them became the best.
     pub polish_moves: u64,
     pub polished: u64,
+    /// The polish's neighbours judged, not met before in the search, and how many of them
+    /// for the earlier bests it polished (`polish_earlier_judged`).
+    pub judged: u64,
+    pub earlier_judged: u64,
     /// Inferred primitives the foreground fit moved ([`crate::foreground_fit`]).
     pub fitted: u64,
     /// The search's candidates fitted to the mask to be set aside ([`Run::set_aside`]).
@@ -315,6 +319,9 @@ struct Run<'a> {
     kept: u64,
     /// The best before the present one.
     runner_up: Option<Candidate>,
+    /// The bests before the runner-up, the search's and the polish's, most recent first, at
+    /// most `polish_earlier_bests` of them: more starts for the polish ([`Run::polish_both`]).
+    earlier: Vec<Candidate>,
     /// The best of the search's candidates that beat the best once fitted to the mask
     /// ([`Run::set_aside`]), polished too when the search stops.
     aside: Option<Candidate>,
@@ -345,6 +352,7 @@ impl<'a> Run<'a> {
             success_at: None,
             kept: 0,
             runner_up: None,
+            earlier: Vec::new(),
             aside: None,
             asides: Background::here(Fitter { problem, settings }),
             aside_bests: Vec::new(),
@@ -731,6 +739,11 @@ impl<'a> Run<'a> {
         if self.best.as_ref().is_none_or(|b| candidate.matches.count() > b.matches.count()) {
             self.stats.matched_at = self.stats.rollouts;
         }
+        let kept_earlier = self.settings.planner.polish_earlier_bests as usize;
+        if let Some(earlier) = self.runner_up.take().filter(|_| kept_earlier > 0) {
+            self.earlier.insert(0, earlier);
+            self.earlier.truncate(kept_earlier);
+        }
         self.runner_up = self.best.replace(candidate);
         self.best_at = self.stats.rollouts;
         self.kept += 1;
@@ -805,21 +818,41 @@ impl<'a> Run<'a> {
     /// Polishes the best build ([`Run::polish`]) and, with `polish_runner_up`, the search's
     /// runner-up as well, keeping the better of the two (the best's on a tie). Two starts
     /// reach more: the runner-up is often another structure, one move from builds that the
-    /// best's neighbours are not.
+    /// best's neighbours are not. Then, when the best infers at least
+    /// `polish_earlier_min_inferred` primitives, it polishes the bests before those
+    /// ([`Run::earlier`]), most recent first, keeping the best of all, until
+    /// `polish_earlier_judged` neighbours not met before have been judged for them.
+    /// Polished from an earlier best, the climb takes neighbours that the best itself beats,
+    /// and so passes where a climb from the best cannot: its neighbours are all worse.
     fn polish_both(&mut self, started: Instant, cancel: &mut dyn FnMut() -> bool) -> Option<StopReason> {
-        let runner_up = self.runner_up.take().filter(|_| self.settings.planner.polish_runner_up);
+        let p = &self.settings.planner;
+        let runner_up = self.runner_up.take().filter(|_| p.polish_runner_up);
         if let Some(stop) = self.polish(started, cancel) {
             return Some(stop);
         }
-        let runner_up = runner_up?;
-        let polished = self.best.replace(runner_up);
-        let stop = self.polish(started, cancel);
-        if let Some(polished) = polished
-            && self.best.as_ref().is_none_or(|b| !ranks_above(b, &polished))
-        {
-            self.best = Some(polished);
+        let inferred = self.best.as_ref().map_or(0, |b| b.state.steps.iter().filter(|a| a.target.is_none()).count());
+        let earlier = if inferred as u64 >= p.polish_earlier_min_inferred {
+            std::mem::take(&mut self.earlier)
+        } else {
+            Vec::new()
+        };
+        let starts = runner_up.into_iter().map(|c| (c, false)).chain(earlier.into_iter().map(|c| (c, true)));
+        for (start, is_earlier) in starts {
+            if is_earlier && self.stats.earlier_judged >= p.polish_earlier_judged {
+                break;
+            }
+            let polished = self.best.replace(start);
+            let stop = self.polish_from(is_earlier, started, cancel);
+            if let Some(polished) = polished
+                && self.best.as_ref().is_none_or(|b| !ranks_above(b, &polished))
+            {
+                self.best = Some(polished);
+            }
+            if stop.is_some() {
+                return stop;
+            }
         }
-        stop
+        None
     }
 
     /// Climbs from the best build by local moves ([`crate::polish`]): places every neighbour
@@ -827,10 +860,17 @@ impl<'a> Run<'a> {
     /// none does or `polish_moves` more builds were placed. Like the search, it stops when the
     /// caller cancels or the time limit passes (and says so), keeping the best so far.
     fn polish(&mut self, started: Instant, cancel: &mut dyn FnMut() -> bool) -> Option<StopReason> {
+        self.polish_from(false, started, cancel)
+    }
+
+    /// [`Run::polish`]; from an earlier best (`earlier`), it also stops once
+    /// `polish_earlier_judged` neighbours not met before have been judged for such.
+    fn polish_from(&mut self, earlier: bool, started: Instant, cancel: &mut dyn FnMut() -> bool) -> Option<StopReason> {
         let budget = self.stats.polish_moves + self.settings.planner.polish_moves;
         while let Some(best) = &self.best {
             let state = best.state.clone();
-            let moves = polish::moves(self.problem, &state, &best.placement);
+            let reach = if self.settings.planner.polish_relocate { Reach::RelocateLeaves } else { Reach::Local };
+            let moves = polish::moves(self.problem, &state, &best.placement, reach);
             let kept = self.kept;
             // The neighbours, in the moves' order, as many as the budget allows.
             let mut neighbours = Vec::new();
@@ -851,8 +891,15 @@ impl<'a> Run<'a> {
                 }
             }
             for batch in neighbours.chunks(NEIGHBOUR_BATCH) {
+                let judged = self.stats.judged;
                 if let Some(stop) = self.judge_neighbours(batch, started, cancel) {
                     return Some(stop);
+                }
+                if earlier {
+                    self.stats.earlier_judged += self.stats.judged - judged;
+                    if self.stats.earlier_judged >= self.settings.planner.polish_earlier_judged {
+                        return None;
+                    }
                 }
             }
             if cut_short {
@@ -915,6 +962,7 @@ impl Run<'_> {
                     return Some(stop);
                 }
                 self.stats.polish_moves += 1;
+                self.stats.judged += 1;
                 self.judge(state);
             }
             return None;
@@ -936,6 +984,7 @@ impl Run<'_> {
             }
         }
         let judged = judge_all(self.fitter(), &fresh, floor, self.settings.planner.threads);
+        self.stats.judged += fresh.len() as u64;
         // The work is counted once, where the neighbour was judged.
         let mut unpaid: Vec<Option<Neighbour>> = Vec::with_capacity(fresh.len());
         for (state, neighbour) in fresh.iter().zip(judged) {

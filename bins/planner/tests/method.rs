@@ -704,8 +704,9 @@ fn the_polish_turns_and_swaps_hidden_primitives_into_a_tidier_copy_that_explains
     let problem = copycell_planner::Problem::new(&g.synth.scene, &polished).unwrap();
     let rules = Rules::new(&problem, &polished);
     let (mut kept, mut refused) = (0, 0);
-    for m in
-        polish::moves(&problem, &rb.state, &rb.placement).into_iter().filter(|m| matches!(m, Move::Exchange { .. }))
+    for m in polish::moves(&problem, &rb.state, &rb.placement, polish::Reach::Local)
+        .into_iter()
+        .filter(|m| matches!(m, Move::Exchange { .. }))
     {
         match polish::apply(&problem, &rules, &rb.state, m) {
             None => refused += 1,
@@ -727,9 +728,14 @@ fn polishing_the_runner_up_too_reaches_a_copy_the_best_alone_does_not() {
     // gen-7's search (seed 1) ends on a build none of whose neighbours beats it; the build
     // it had before is another structure, and polished it becomes the better plan, which
     // recovers all five hidden primitives (three without). Each start has a polish budget of
-    // its own. (Without candidates set aside, which reach that copy too.)
+    // its own. (Without candidates set aside, which reach that copy too, nor earlier bests.)
     let g = suite::generated(7);
-    let both = Settings::default().with(|p| p.search_fits = 0).seeded(1);
+    let both = Settings::default()
+        .with(|p| {
+            p.search_fits = 0;
+            p.polish_earlier_bests = 0;
+        })
+        .seeded(1);
     let best_only = both.with(|p| p.polish_runner_up = false);
     let (with, w) = solve(&g.synth.scene, &both, &mut || false).unwrap();
     let (without, wo) = solve(&g.synth.scene, &best_only, &mut || false).unwrap();
@@ -895,4 +901,78 @@ fn with_the_mask_a_primitive_the_estimator_missed_in_plain_view_is_copied() {
     assert_eq!(copies(&settings), (true, 0));
     let (near, contradictions) = copies(&settings.with(|p| p.mask_overrules_visibility = false));
     assert!(!near || contradictions > 0, "{near} {contradictions}");
+}
+
+#[test]
+fn a_hidden_primitive_that_carries_nothing_relocates_anywhere_and_back() {
+    use copycell_planner::polish::{self, Move, Reach};
+    use copycell_planner::positions::{Rigour, place_as};
+    use copycell_planner::strips::Support;
+    // gen-16's hidden pillar (truth #5) bridges two detected bricks and carries nothing. The
+    // local moves cannot take it down to the table (another height), nor back up; with
+    // relocation it goes down, and from there, of all its relocations, one restores the build.
+    let g = suite::generated(16);
+    let settings = Settings::default();
+    let problem = copycell_planner::Problem::new(&g.synth.scene, &settings).unwrap();
+    let rules = Rules::new(&problem, &settings);
+    let truth = copycell_planner::synth::truth_build(&g.synth, &problem);
+    let pillar = truth.steps.iter().find(|a| a.prim == 5).copied().unwrap();
+    assert!(pillar.target.is_none() && matches!(pillar.support, Support::Along { .. }), "{pillar:?}");
+    let placed = |state: &State| place_as(&problem, &settings, state, Rigour::Paper).unwrap();
+    let down = Move::Relocate { prim: 5, support: Support::Table, rotated: false };
+    let to_table = |state: &State, m: Move| {
+        polish::apply(&problem, &rules, state, m)
+            .is_some_and(|next| next.steps.iter().any(|a| a.prim == 5 && a.support == Support::Table))
+    };
+    let local = polish::moves(&problem, &truth, &placed(&truth), Reach::Local);
+    assert!(!local.iter().any(|&m| matches!(m, Move::Relocate { .. }) || to_table(&truth, m)), "{local:?}");
+    assert!(polish::moves(&problem, &truth, &placed(&truth), Reach::RelocateLeaves).contains(&down));
+    let on_table = polish::apply(&problem, &rules, &truth, down).unwrap();
+    assert_eq!(on_table.steps.iter().find(|a| a.prim == 5).map(|a| a.support), Some(Support::Table));
+    // Only inferred primitives that carry nothing relocate: not the detected ones, nor the
+    // hidden cube (#2) under a detected brick.
+    let moves = polish::moves(&problem, &on_table, &placed(&on_table), Reach::RelocateLeaves);
+    let carrier = |p: u8| p == 2 || on_table.target_of(p).is_some();
+    assert!(moves.iter().all(|m| !matches!(m, Move::Relocate { prim, .. } if carrier(*prim))));
+    assert!(on_table.target_of(2).is_none() && on_table.steps.iter().any(|a| a.support == Support::On(2)));
+    let sorted = |state: &State| {
+        let mut steps = state.steps.clone();
+        steps.sort_by_key(|a| a.prim);
+        steps
+    };
+    let back = moves
+        .iter()
+        .filter(|m| matches!(m, Move::Relocate { prim: 5, .. }))
+        .filter_map(|&m| polish::apply(&problem, &rules, &on_table, m))
+        .filter(|next| sorted(next) == sorted(&truth))
+        .count();
+    assert_eq!(back, 1, "one relocation restores the build");
+}
+
+#[test]
+fn polishing_earlier_bests_climbs_through_builds_the_best_beats() {
+    use copycell_planner::fidelity::{TOLERANCE_M, fidelity};
+    use copycell_planner::search::ranks_above;
+    // gen-27's best (seed 0) is a local optimum: none of its neighbours beats it, nor do
+    // the runner-up's climb. Climbing from the bests before them takes neighbours the best
+    // beats, and ends on a better plan, which recovers two of the four hidden primitives
+    // (none without). The earlier climbs stop at their budget of neighbours judged.
+    let g = suite::generated(27);
+    let on = Settings::default();
+    let off = on.with(|p| p.polish_earlier_bests = 0);
+    let (without, wo) = solve(&g.synth.scene, &off, &mut || false).unwrap();
+    let (with, w) = solve(&g.synth.scene, &on, &mut || false).unwrap();
+    assert_eq!(w.stats.rollouts, wo.stats.rollouts, "the search is the same");
+    assert_eq!(wo.stats.earlier_judged, 0);
+    let cap = on.planner.polish_earlier_judged;
+    assert!(w.stats.earlier_judged > 0 && w.stats.earlier_judged < cap + 16, "{:?}", w.stats);
+    assert!(w.stats.polish_moves > wo.stats.polish_moves);
+    let (wb, wob) = (w.best.unwrap(), wo.best.unwrap());
+    assert!(ranks_above(&wb, &wob));
+    let recovered = |plan| fidelity(&g.synth, plan, TOLERANCE_M).hidden_recovered;
+    assert!(recovered(&with) > recovered(&without), "{} vs {}", recovered(&with), recovered(&without));
+    verify(&g.synth.scene, &with, &on).unwrap();
+    // With no neighbours to judge for them, no earlier best is polished: the default plan.
+    let (capped, _) = solve(&g.synth.scene, &on.with(|p| p.polish_earlier_judged = 0), &mut || false).unwrap();
+    assert_eq!(capped.steps, without.steps);
 }

@@ -529,6 +529,21 @@ pub struct PlannerSection {
     /// of the two polished plans: the runner-up is often another structure, whose neighbours
     /// the best's do not reach.
     pub polish_runner_up: bool,
+    /// Polish this many of the bests before the runner-up too (the search's and the
+    /// polish's own, most recent first), each with a budget of `polish_moves`, and keep the
+    /// best plan of all (0: off). Climbing from a worse build passes through neighbours the
+    /// best beats, and reaches builds a climb from the best cannot.
+    pub polish_earlier_bests: u64,
+    /// Polish the earlier bests only when the best plan infers at least this many
+    /// primitives: with few hidden, the best and the runner-up already reach the copy.
+    pub polish_earlier_min_inferred: u64,
+    /// Stop polishing earlier bests once this many neighbours not met before have been
+    /// judged for them: what bounds their time.
+    pub polish_earlier_judged: u64,
+    /// Let the polish move a hidden primitive that carries nothing onto any other support,
+    /// at any height, turned either way, not only onto supports at the same height (false,
+    /// the default: only those).
+    pub polish_relocate: bool,
     /// With a foreground mask, fit to it up to this many of the search's candidates that
     /// match as many detections as the best but contradict the image more (their hidden
     /// primitives often only out of place), and polish the best that then beats it as well,
@@ -591,6 +606,10 @@ impl Default for PlannerSection {
             refine_rollouts: 0,
             polish_moves: 200,
             polish_runner_up: true,
+            polish_earlier_bests: 6,
+            polish_earlier_min_inferred: 4,
+            polish_earlier_judged: 300,
+            polish_relocate: false,
             search_fits: 10,
             inferred_seen_cost_m2: 1e-3,
             use_foreground_mask: true,
