@@ -52,8 +52,9 @@ pub enum Reach {
 }
 
 /// Every move on `state` within `reach`, in a fixed order: turns of its inferred primitives
-/// first (they keep every height), then exchanges of them, then relocations of those that
-/// carry nothing (with [`Reach::RelocateLeaves`]), then new supports for any primitive.
+/// first (they keep every height), then exchanges of them, then new supports for any
+/// primitive, then (with [`Reach::RelocateLeaves`]) relocations of the inferred ones that
+/// carry nothing.
 /// `placement` is where the build stands, which tells a new bridge's lower support from its
 /// higher.
 pub fn moves(problem: &Problem, state: &State, placement: &Placement, reach: Reach) -> Vec<Move> {
@@ -83,30 +84,13 @@ pub fn moves(problem: &Problem, state: &State, placement: &Placement, reach: Rea
         let (low, high) = if cb <= cc { (b, c) } else { (c, b) };
         Support::Along { axis, low, high }
     };
-    if reach == Reach::RelocateLeaves {
-        for a in state.steps.iter().filter(|a| a.target.is_none() && !carries[a.prim as usize]) {
-            let clear: Vec<u8> = (0..n as u8).filter(|&b| b != a.prim && !carries[b as usize]).collect();
-            let mut supports = vec![Support::Table];
-            supports.extend(clear.iter().map(|&b| Support::On(b)));
-            for (i, &b) in clear.iter().enumerate() {
-                for &c in clear[i + 1..]
-                    .iter()
-                    .filter(|&&c| (state.top(problem, b) - state.top(problem, c)).abs() <= SAME_HEIGHT_M)
-                {
-                    supports.extend(Axis::BOTH.map(|axis| along(axis, b, c)));
-                }
-            }
-            let turns: &[bool] = if square(a) { &[false] } else { &[false, true] };
-            for support in supports.into_iter().filter(|&s| s != a.support) {
-                out.extend(turns.iter().map(|&rotated| Move::Relocate { prim: a.prim, support, rotated }));
-            }
-        }
-    }
+    // Where a support's top is, and so the bottom of what rests on it.
+    let top_of = |support: Support| match support {
+        Support::Table => problem.table_z,
+        Support::On(b) | Support::Along { low: b, .. } => state.top(problem, b),
+    };
     for a in &state.steps {
-        let bottom = match a.support {
-            Support::Table => problem.table_z,
-            Support::On(b) | Support::Along { low: b, .. } => state.top(problem, b),
-        };
+        let bottom = top_of(a.support);
         let above = carried_by(state, n, a.prim);
         // What it could rest on instead: what carries nothing yet (or only it), not above it,
         // with its top where its bottom is.
@@ -130,6 +114,29 @@ pub fn moves(problem: &Problem, state: &State, placement: &Placement, reach: Rea
                 for axis in Axis::BOTH {
                     rest(along(axis, b, c));
                 }
+            }
+        }
+    }
+    if reach == Reach::RelocateLeaves {
+        for a in state.steps.iter().filter(|a| a.target.is_none() && !carries[a.prim as usize]) {
+            let clear: Vec<u8> = (0..n as u8).filter(|&b| b != a.prim && !carries[b as usize]).collect();
+            let mut supports = vec![Support::Table];
+            supports.extend(clear.iter().map(|&b| Support::On(b)));
+            for (i, &b) in clear.iter().enumerate() {
+                for &c in clear[i + 1..]
+                    .iter()
+                    .filter(|&&c| (state.top(problem, b) - state.top(problem, c)).abs() <= SAME_HEIGHT_M)
+                {
+                    supports.extend(Axis::BOTH.map(|axis| along(axis, b, c)));
+                }
+            }
+            let turns: &[bool] = if square(a) { &[false] } else { &[false, true] };
+            // Unturned at the height it stands at, it rests on other supports: those are
+            // [`Move::Rest`]s, listed above.
+            let same_height = |s: Support| (top_of(s) - top_of(a.support)).abs() <= SAME_HEIGHT_M;
+            for support in supports.into_iter().filter(|&s| s != a.support) {
+                let turns = turns.iter().filter(|&&rotated| rotated != a.rotated || !same_height(support));
+                out.extend(turns.map(|&rotated| Move::Relocate { prim: a.prim, support, rotated }));
             }
         }
     }

@@ -238,8 +238,8 @@ pub struct Stats {
     /// Builds the polish placed ([`crate::polish`]), and how many of them became the best.
     pub polish_moves: u64,
     pub polished: u64,
-    /// The polish's neighbours judged, not met before in the search, and how many of them
-    /// for the earlier bests it polished (`polish_earlier_judged`).
+    /// The polish's neighbours judged (with the mask, those not met before in the search),
+    /// and how many of them for the earlier bests it polished (`polish_earlier_judged`).
     pub judged: u64,
     pub earlier_judged: u64,
     /// Inferred primitives the foreground fit moved ([`crate::foreground_fit`]).
@@ -823,7 +823,14 @@ impl<'a> Run<'a> {
     /// ([`Run::earlier`]), most recent first, keeping the best of all, until
     /// `polish_earlier_judged` neighbours not met before have been judged for them.
     /// Polished from an earlier best, the climb takes neighbours that the best itself beats,
-    /// and so passes where a climb from the best cannot: its neighbours are all worse.
+    /// and so passes where a climb from the best cannot: its neighbours are all worse. The
+    /// history goes on through the polish: the bests it left along its climbs are starts too
+    /// (with the mask they cost little, as a neighbour met before is not judged again), and
+    /// what the first call leaves of it serves the second, for the candidate set aside
+    /// ([`Run::finish`]), within the same budget. Measured, keeping them copies more than
+    /// keeping only the search's bests, or one start per build (twelve seeds of the
+    /// generated suite, with `polish_relocate` and no budget: 50.3 of 84 hidden primitives
+    /// recovered, against 48.3 and 48.9).
     fn polish_both(&mut self, started: Instant, cancel: &mut dyn FnMut() -> bool) -> Option<StopReason> {
         let p = &self.settings.planner;
         let runner_up = self.runner_up.take().filter(|_| p.polish_runner_up);

@@ -947,6 +947,11 @@ fn a_hidden_primitive_that_carries_nothing_relocates_anywhere_and_back() {
         .filter(|next| sorted(next) == sorted(&truth))
         .count();
     assert_eq!(back, 1, "one relocation restores the build");
+    // The setting takes the polish there: after the same search, it judges more neighbours.
+    let (_, local) = solve(&g.synth.scene, &settings, &mut || false).unwrap();
+    let (_, far) = solve(&g.synth.scene, &settings.with(|p| p.polish_relocate = true), &mut || false).unwrap();
+    assert_eq!(far.stats.rollouts, local.stats.rollouts);
+    assert!(far.stats.judged > local.stats.judged, "{:?} vs {:?}", far.stats, local.stats);
 }
 
 #[test]
@@ -972,7 +977,13 @@ fn polishing_earlier_bests_climbs_through_builds_the_best_beats() {
     let recovered = |plan| fidelity(&g.synth, plan, TOLERANCE_M).hidden_recovered;
     assert!(recovered(&with) > recovered(&without), "{} vs {}", recovered(&with), recovered(&without));
     verify(&g.synth.scene, &with, &on).unwrap();
-    // With no neighbours to judge for them, no earlier best is polished: the default plan.
-    let (capped, _) = solve(&g.synth.scene, &on.with(|p| p.polish_earlier_judged = 0), &mut || false).unwrap();
-    assert_eq!(capped.steps, without.steps);
+    // With no neighbours to judge for them, or a best inferring fewer primitives than asked,
+    // no earlier best is polished: the plan without them. With one batch to judge, the
+    // climbs stop after it.
+    for fewer in [on.with(|p| p.polish_earlier_judged = 0), on.with(|p| p.polish_earlier_min_inferred = 100)] {
+        let (plan, o) = solve(&g.synth.scene, &fewer, &mut || false).unwrap();
+        assert_eq!((plan.steps, o.stats.earlier_judged), (without.steps.clone(), 0));
+    }
+    let (_, one) = solve(&g.synth.scene, &on.with(|p| p.polish_earlier_judged = 16), &mut || false).unwrap();
+    assert!((16..32).contains(&one.stats.earlier_judged), "{:?}", one.stats);
 }

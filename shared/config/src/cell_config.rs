@@ -538,11 +538,13 @@ pub struct PlannerSection {
     /// primitives: with few hidden, the best and the runner-up already reach the copy.
     pub polish_earlier_min_inferred: u64,
     /// Stop polishing earlier bests once this many neighbours not met before have been
-    /// judged for them: what bounds their time.
+    /// judged for them: what bounds their time (placing, judging and fitting a neighbour is
+    /// most of it; one met before is only ranked again, and counts against `polish_moves`).
     pub polish_earlier_judged: u64,
     /// Let the polish move a hidden primitive that carries nothing onto any other support,
-    /// at any height, turned either way, not only onto supports at the same height (false,
-    /// the default: only those).
+    /// at any height, turned either way, not only onto supports at the same height (false:
+    /// only those): the rollout that placed it put it where no detection needed it, often
+    /// on the table, where the mask shows it bridging two detected primitives.
     pub polish_relocate: bool,
     /// With a foreground mask, fit to it up to this many of the search's candidates that
     /// match as many detections as the best but contradict the image more (their hidden
