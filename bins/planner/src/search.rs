@@ -247,7 +247,8 @@ pub struct Stats {
     /// The search's candidates fitted to the mask to be set aside ([`Run::set_aside`]).
     pub search_fits: u64,
     /// The rollout at which the search's best came to match as many detections as it does:
-    /// what `patience_rollouts` counts from. A tidier build, or one contradicting the image
+    /// what `patience_rollouts` counts from (after the search, the polish may set it again,
+    /// to the last rollout, when a climb from an earlier best matches more than it). A tidier build, or one contradicting the image
     /// less, improves the best without resetting it; the search for those has a patience of
     /// its own (`evidence_patience_rollouts`).
     pub matched_at: u64,
@@ -828,9 +829,9 @@ impl<'a> Run<'a> {
     /// (with the mask they cost little, as a neighbour met before is not judged again), and
     /// what the first call leaves of it serves the second, for the candidate set aside
     /// ([`Run::finish`]), within the same budget. Measured, keeping them copies more than
-    /// keeping only the search's bests, or one start per build (twelve seeds of the
-    /// generated suite, with `polish_relocate` and no budget: 50.3 of 84 hidden primitives
-    /// recovered, against 48.3 and 48.9).
+    /// skipping a start whose steps were polished already, with or without the polish's own
+    /// bests (twelve seeds of the generated suite, relocating and with no budget: 50.3 of 84
+    /// hidden primitives recovered, against 48.9 with them and 48.3 without).
     fn polish_both(&mut self, started: Instant, cancel: &mut dyn FnMut() -> bool) -> Option<StopReason> {
         let p = &self.settings.planner;
         let runner_up = self.runner_up.take().filter(|_| p.polish_runner_up);
@@ -874,9 +875,9 @@ impl<'a> Run<'a> {
     /// `polish_earlier_judged` neighbours not met before have been judged for such.
     fn polish_from(&mut self, earlier: bool, started: Instant, cancel: &mut dyn FnMut() -> bool) -> Option<StopReason> {
         let budget = self.stats.polish_moves + self.settings.planner.polish_moves;
+        let reach = if self.settings.planner.polish_relocate { Reach::RelocateLeaves } else { Reach::Local };
         while let Some(best) = &self.best {
             let state = best.state.clone();
-            let reach = if self.settings.planner.polish_relocate { Reach::RelocateLeaves } else { Reach::Local };
             let moves = polish::moves(self.problem, &state, &best.placement, reach);
             let kept = self.kept;
             // The neighbours, in the moves' order, as many as the budget allows.
