@@ -2,8 +2,10 @@
 //! the search's own state, so that threads can share the work.
 //!
 //! The polish ([`crate::search`]) places every neighbour of its best build, judges it against
-//! the image and fits it to the mask before it ranks it. Those steps read only the problem
-//! and the settings, and they are most of a plan's time; ranking and the exact static check
+//! the image and fits it to the mask before it ranks it. A neighbour starts from its parent's
+//! fit: what the move leaves as it was stays where the parent's fit put it, and only the rest
+//! is fitted ([`Fitter::judge_neighbour`]). Those steps read only the problem, the settings
+//! and the parent, and they are most of a plan's time; ranking and the exact static check
 //! are not (and the check keeps a cache). So [`judge_all`] places, judges and fits a batch of
 //! neighbours on up to `threads` threads, and the search ranks them in their order, one by
 //! one, as if it had judged each in turn. The candidates the search sets aside to fit are
@@ -23,6 +25,7 @@ use crate::reward::Matches;
 use crate::search::{Candidate, OffCentre, in_build_order};
 use crate::settings::Settings;
 use crate::strips::{State, Support};
+use nalgebra::Vector2;
 
 /// How many spots the fit tries for each inferred primitive, best first, until the QP takes
 /// it to one that agrees with the mask better ([`Fitter::fit`]).
@@ -75,11 +78,14 @@ impl Fitter<'_> {
     /// detections, contradicts the image no more and `stands` says it stands. Up to
     /// [`FIT_SPOTS`] spots are tried for each primitive, best first, until one is kept: the
     /// QP cannot take a primitive everywhere (what stands between may push it aside).
-    /// `interrupted` is polled before each primitive; it stops the fit, keeping what was
-    /// fitted. Without a mask, `current` as it is.
+    /// The primitives of `settled` are not tried, and those `current` was fitted to before
+    /// ([`Candidate::fitted_to`]) stay pulled where they were. `interrupted` is polled before
+    /// each primitive; it stops the fit, keeping what was fitted. Without a mask, `current`
+    /// as it is.
     pub fn fit(
         &self,
         mut current: Candidate,
+        settled: &[u8],
         stands: &mut dyn FnMut(&Candidate) -> bool,
         interrupted: &mut dyn FnMut() -> bool,
         work: &mut Work,
@@ -87,7 +93,16 @@ impl Fitter<'_> {
         let (problem, settings) = (self.problem, self.settings);
         let Some(mask) = &problem.mask else { return current };
         let mut goals = positions::goals(problem, settings, &current.state);
-        let inferred: Vec<u8> = current.state.steps.iter().filter(|a| a.target.is_none()).map(|a| a.prim).collect();
+        for &(p, xy) in &current.fitted_to {
+            goals[p as usize] = Goal { weight: 1.0, xy };
+        }
+        let inferred: Vec<u8> = current
+            .state
+            .steps
+            .iter()
+            .filter(|a| a.target.is_none() && !settled.contains(&a.prim))
+            .map(|a| a.prim)
+            .collect();
         for p in inferred {
             if interrupted() {
                 break;
@@ -101,7 +116,9 @@ impl Fitter<'_> {
                 trial[p as usize] = Goal { weight: 1.0, xy };
                 for rigour in [Rigour::Paper, Rigour::LoadPaths] {
                     let Ok(placed) = self.positioned_towards(&current.state, &trial, rigour, work) else { continue };
-                    let Some(candidate) = self.better_fit(mask, &current, placed) else { continue };
+                    let Some(mut candidate) = self.better_fit(mask, &current, placed) else { continue };
+                    candidate.fitted_to = current.fitted_to.iter().copied().filter(|f| f.0 != p).collect();
+                    candidate.fitted_to.push((p, xy));
                     if stands(&candidate) {
                         current = candidate;
                         goals = trial;
@@ -132,21 +149,53 @@ impl Fitter<'_> {
 
     /// A neighbour of the polish placed and judged, then fitted to the mask (unchecked), if
     /// it matches at least `floor` detections; [`Neighbour::judged`] says what came of it.
-    pub fn judge_neighbour(&self, state: &State, floor: usize) -> Neighbour {
+    ///
+    /// It starts from `parent`, the build it is a neighbour of: an inferred primitive that
+    /// the move leaves as it was (the same step) stays pulled where the parent's fit put it
+    /// ([`Candidate::fitted_to`]) and is not fitted again, nor is one the parent's fit left
+    /// where it stood if it stands within [`SETTLED_M`] of there. The fit tries only what the
+    /// move changed: most of a neighbour's fit would repeat its parent's.
+    pub fn judge_neighbour(&self, state: &State, floor: usize, parent: Option<&Candidate>) -> Neighbour {
         let mut placing = Work::default();
-        let Ok((built, placement, matches)) = self.positioned(state, Rigour::Paper, &mut placing) else {
+        let unchanged = |p: u8| {
+            parent.is_some_and(|parent| {
+                let step = |s: &State| s.steps.iter().find(|a| a.prim == p).copied();
+                step(state).is_some_and(|a| a.target.is_none() && Some(a) == step(&parent.state))
+            })
+        };
+        let inherited: Vec<(u8, Vector2<f64>)> =
+            parent.map_or(Vec::new(), |c| c.fitted_to.iter().copied().filter(|f| unchanged(f.0)).collect());
+        let mut goals = positions::goals(self.problem, self.settings, state);
+        for &(p, xy) in &inherited {
+            goals[p as usize] = Goal { weight: 1.0, xy };
+        }
+        let Ok((built, placement, matches)) = self.positioned_towards(state, &goals, Rigour::Paper, &mut placing)
+        else {
             return Neighbour { placing, judged: None };
         };
         if matches.count() < floor {
             return Neighbour { placing, judged: None };
         }
+        let pulled = |p: u8| inherited.iter().any(|f| f.0 == p);
+        let stayed = |p: u8| {
+            parent.is_some_and(|parent| {
+                let at = |c: &Placement| c.centers[p as usize];
+                unchanged(p) && (at(&placement) - at(&parent.placement)).norm() <= SETTLED_M
+            })
+        };
+        let settled: Vec<u8> = (0..self.problem.n() as u8).filter(|&p| pulled(p) || stayed(p)).collect();
         let off_centre = OffCentre::of(&built, &placement);
-        let candidate = Candidate::judged(self.problem, self.settings, built, placement, matches, off_centre);
+        let mut candidate = Candidate::judged(self.problem, self.settings, built, placement, matches, off_centre);
+        candidate.fitted_to = inherited;
         let mut fitting = Work::default();
-        let fitted = self.fit(candidate.clone(), &mut |_| true, &mut || false, &mut fitting);
+        let fitted = self.fit(candidate.clone(), &settled, &mut |_| true, &mut || false, &mut fitting);
         Neighbour { placing, judged: Some(Judged { candidate, fitted, fitting }) }
     }
 }
+
+/// A neighbour's inferred primitive that its parent's fit left where it stood is not fitted
+/// again if it stands within this of there (m) ([`Fitter::judge_neighbour`]).
+pub const SETTLED_M: f64 = 0.001;
 
 /// A neighbour of the polish, judged ([`Fitter::judge_neighbour`]).
 #[derive(Clone)]
@@ -177,10 +226,16 @@ pub struct Judged {
 /// [`Fitter::judge_neighbour`] of each of `states`, in their order, on up to `threads`
 /// threads (this one among them). Each thread takes the next state not yet taken, so a
 /// slow neighbour holds up only its own thread.
-pub fn judge_all(fitter: Fitter<'_>, states: &[&State], floor: usize, threads: usize) -> Vec<Neighbour> {
+pub fn judge_all(
+    fitter: Fitter<'_>,
+    states: &[&State],
+    floor: usize,
+    parent: Option<&Candidate>,
+    threads: usize,
+) -> Vec<Neighbour> {
     let threads = threads.clamp(1, states.len().max(1));
     if threads == 1 {
-        return states.iter().map(|s| fitter.judge_neighbour(s, floor)).collect();
+        return states.iter().map(|s| fitter.judge_neighbour(s, floor, parent)).collect();
     }
     let next = AtomicUsize::new(0);
     let work = || {
@@ -188,7 +243,7 @@ pub fn judge_all(fitter: Fitter<'_>, states: &[&State], floor: usize, threads: u
         loop {
             let i = next.fetch_add(1, Ordering::Relaxed);
             let Some(state) = states.get(i) else { return done };
-            done.push((i, fitter.judge_neighbour(state, floor)));
+            done.push((i, fitter.judge_neighbour(state, floor, parent)));
         }
     };
     let mut slots: Vec<Option<Neighbour>> = std::iter::repeat_with(|| None).take(states.len()).collect();
@@ -248,7 +303,7 @@ impl<'a> Background<'a> {
                         return;
                     }
                     let mut work = Work::default();
-                    let fitted = fitter.fit(candidate, &mut |_| true, &mut || false, &mut work);
+                    let fitted = fitter.fit(candidate, &[], &mut |_| true, &mut || false, &mut work);
                     if outbox.send((fitted, work)).is_err() {
                         return;
                     }
@@ -292,7 +347,7 @@ impl<'a> Background<'a> {
         }
         for candidate in std::mem::take(&mut self.queued) {
             let mut work = Work::default();
-            let fitted = self.fitter.fit(candidate, &mut |_| true, &mut || false, &mut work);
+            let fitted = self.fitter.fit(candidate, &[], &mut |_| true, &mut || false, &mut work);
             out.push((fitted, work));
         }
         out

@@ -29,6 +29,7 @@
 use std::collections::HashMap;
 use std::time::{Duration, Instant};
 
+use nalgebra::Vector2;
 use rand::rngs::SmallRng;
 use rand::{Rng, SeedableRng};
 
@@ -73,6 +74,11 @@ pub struct Candidate {
     pub untidiness: f64,
     /// Cells where its silhouette and the scene's foreground mask disagree (0 without one).
     pub disagreement: usize,
+    /// The inferred primitives the mask fit pulled to a spot, and where
+    /// ([`crate::fitting::Fitter::fit`]): the positions' QP pulls them there as hard as a
+    /// detection pulls, in every later fit of the build and in its neighbours that leave
+    /// them as they stand.
+    pub fitted_to: Vec<(u8, Vector2<f64>)>,
 }
 
 impl Candidate {
@@ -120,7 +126,16 @@ impl Candidate {
             contradictions += judged.patches;
             untidiness += p.foreground_cost_m2 * disagreement as f64;
         }
-        Candidate { state, placement, matches, contradictions, off_centre, untidiness, disagreement }
+        Candidate {
+            state,
+            placement,
+            matches,
+            contradictions,
+            off_centre,
+            untidiness,
+            disagreement,
+            fitted_to: Vec::new(),
+        }
     }
 }
 
@@ -877,6 +892,7 @@ impl<'a> Run<'a> {
         let budget = self.stats.polish_moves + self.settings.planner.polish_moves;
         let reach = if self.settings.planner.polish_relocate { Reach::RelocateLeaves } else { Reach::Local };
         while let Some(best) = &self.best {
+            let parent = best.clone();
             let state = best.state.clone();
             let moves = polish::moves(self.problem, &state, &best.placement, reach);
             let kept = self.kept;
@@ -900,7 +916,7 @@ impl<'a> Run<'a> {
             }
             for batch in neighbours.chunks(NEIGHBOUR_BATCH) {
                 let judged = self.stats.judged;
-                if let Some(stop) = self.judge_neighbours(batch, started, cancel) {
+                if let Some(stop) = self.judge_neighbours(batch, &parent, started, cancel) {
                     return Some(stop);
                 }
                 if earlier {
@@ -948,18 +964,21 @@ impl Run<'_> {
         let mut work = Work::default();
         let fitter = self.fitter();
         let mut stands = |c: &Candidate| !checked || self.stability(&c.state, &c.placement) == Stability::Stands;
-        let fitted = fitter.fit(current, &mut stands, interrupted, &mut work);
+        let fitted = fitter.fit(current, &[], &mut stands, interrupted, &mut work);
         self.count(work);
         fitted
     }
 
     /// Judges neighbours of the polish, in their order: each fitted to the mask first when
-    /// the scene has one ([`Run::rank_neighbour`]), and otherwise as the search judges its
-    /// rollouts. Before each, it stops if the caller cancelled or the time limit passed (and
+    /// the scene has one, starting from the fit of `parent`, the build they are neighbours
+    /// of ([`Fitter::judge_neighbour`], [`Run::rank_neighbour`]), and otherwise as the search
+    /// judges its rollouts. A neighbour met again, from another parent, keeps the judgement
+    /// it had. Before each, it stops if the caller cancelled or the time limit passed (and
     /// says so); the neighbours judged before count as placed.
     fn judge_neighbours(
         &mut self,
         states: &[State],
+        parent: &Candidate,
         started: Instant,
         cancel: &mut dyn FnMut() -> bool,
     ) -> Option<StopReason> {
@@ -991,7 +1010,7 @@ impl Run<'_> {
                 fresh.push(state);
             }
         }
-        let judged = judge_all(self.fitter(), &fresh, floor, self.settings.planner.threads);
+        let judged = judge_all(self.fitter(), &fresh, floor, Some(parent), self.settings.planner.threads);
         self.stats.judged += fresh.len() as u64;
         // The work is counted once, where the neighbour was judged.
         let mut unpaid: Vec<Option<Neighbour>> = Vec::with_capacity(fresh.len());

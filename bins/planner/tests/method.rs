@@ -725,17 +725,17 @@ fn the_polish_turns_and_swaps_hidden_primitives_into_a_tidier_copy_that_explains
 #[test]
 fn polishing_the_runner_up_too_reaches_a_copy_the_best_alone_does_not() {
     use copycell_planner::fidelity::{TOLERANCE_M, fidelity};
-    // gen-7's search (seed 1) ends on a build none of whose neighbours beats it; the build
+    // gen-24's search (seed 0) ends on a build none of whose neighbours beats it; the build
     // it had before is another structure, and polished it becomes the better plan, which
-    // recovers all five hidden primitives (three without). Each start has a polish budget of
-    // its own. (Without candidates set aside, which reach that copy too, nor earlier bests.)
-    let g = suite::generated(7);
+    // recovers its hidden primitive (not without). Each start has a polish budget of its
+    // own. (Without candidates set aside, nor earlier bests.)
+    let g = suite::generated(24);
     let both = Settings::default()
         .with(|p| {
             p.search_fits = 0;
             p.polish_earlier_bests = 0;
         })
-        .seeded(1);
+        .seeded(0);
     let best_only = both.with(|p| p.polish_runner_up = false);
     let (with, w) = solve(&g.synth.scene, &both, &mut || false).unwrap();
     let (without, wo) = solve(&g.synth.scene, &best_only, &mut || false).unwrap();
@@ -753,12 +753,12 @@ fn polishing_the_runner_up_too_reaches_a_copy_the_best_alone_does_not() {
 #[test]
 fn a_candidate_set_aside_fitted_to_the_mask_becomes_a_better_copy() {
     use copycell_planner::fidelity::{TOLERANCE_M, fidelity};
-    // gen-17 hides six primitives. The search (seed 1) sets aside three of its builds that
-    // contradict the image more than the best, their hidden primitives left where the mask
-    // shows table. Fitted to the mask, one of them beats the best, and polished it becomes
-    // the plan: five of the six hidden primitives recovered, two without.
-    let g = suite::generated(17);
-    let on = Settings::default().seeded(1);
+    // gen-7 hides five primitives. The search (seed 0) sets aside builds that contradict the
+    // image more than the best, their hidden primitives left where the mask shows table.
+    // Fitted to the mask, one of them beats the best, and polished it becomes the plan: all
+    // five hidden primitives recovered, three without.
+    let g = suite::generated(7);
+    let on = Settings::default().seeded(0);
     let off = on.with(|p| p.search_fits = 0);
     let (with, w) = solve(&g.synth.scene, &on, &mut || false).unwrap();
     let (without, wo) = solve(&g.synth.scene, &off, &mut || false).unwrap();
@@ -948,8 +948,8 @@ fn a_hidden_primitive_that_carries_nothing_relocates_anywhere_and_back() {
         .count();
     assert_eq!(back, 1, "one relocation restores the build");
     // The setting takes the polish there: after the same search, it judges more neighbours.
-    let (_, local) = solve(&g.synth.scene, &settings, &mut || false).unwrap();
-    let (_, far) = solve(&g.synth.scene, &settings.with(|p| p.polish_relocate = true), &mut || false).unwrap();
+    let (_, far) = solve(&g.synth.scene, &settings, &mut || false).unwrap();
+    let (_, local) = solve(&g.synth.scene, &settings.with(|p| p.polish_relocate = false), &mut || false).unwrap();
     assert_eq!(far.stats.rollouts, local.stats.rollouts);
     assert!(far.stats.judged > local.stats.judged, "{:?} vs {:?}", far.stats, local.stats);
 }
@@ -958,11 +958,11 @@ fn a_hidden_primitive_that_carries_nothing_relocates_anywhere_and_back() {
 fn polishing_earlier_bests_climbs_through_builds_the_best_beats() {
     use copycell_planner::fidelity::{TOLERANCE_M, fidelity};
     use copycell_planner::search::ranks_above;
-    // gen-27's best (seed 0) is a local optimum: none of its neighbours beats it, nor do
+    // gen-2's best (seed 0) is a local optimum: none of its neighbours beats it, nor do
     // the runner-up's climb. Climbing from the bests before them takes neighbours the best
-    // beats, and ends on a better plan, which recovers two of the four hidden primitives
-    // (none without). The earlier climbs stop at their budget of neighbours judged.
-    let g = suite::generated(27);
+    // beats, and ends on a better plan, which recovers all five hidden primitives (two
+    // without). The earlier climbs stop at their budget of neighbours judged.
+    let g = suite::generated(2);
     let on = Settings::default();
     let off = on.with(|p| p.polish_earlier_bests = 0);
     let (without, wo) = solve(&g.synth.scene, &off, &mut || false).unwrap();
@@ -986,4 +986,49 @@ fn polishing_earlier_bests_climbs_through_builds_the_best_beats() {
     }
     let (_, one) = solve(&g.synth.scene, &on.with(|p| p.polish_earlier_judged = 16), &mut || false).unwrap();
     assert!((16..32).contains(&one.stats.earlier_judged), "{:?}", one.stats);
+}
+
+#[test]
+fn a_neighbour_keeps_what_its_parents_fit_placed_where_the_move_leaves_it_and_fits_the_rest() {
+    use copycell_planner::fitting::Fitter;
+    use copycell_planner::polish::{self, Reach};
+    // gen-7's plan has hidden primitives the fit pulled to where the mask shows them. A
+    // neighbour of it that leaves such a primitive's step as it was starts with it pulled
+    // there too, and its own fit tries only what the move changed: far less work than
+    // fitting the neighbour from scratch, and what the parent's fit placed stays nearer where
+    // it placed it.
+    let g = suite::generated(7);
+    let settings = Settings::default();
+    let problem = copycell_planner::Problem::new(&g.synth.scene, &settings).unwrap();
+    let rules = Rules::new(&problem, &settings);
+    let parent = solve(&g.synth.scene, &settings, &mut || false).unwrap().1.best.unwrap();
+    assert!(!parent.fitted_to.is_empty(), "the fit placed some of the hidden primitives");
+    let fitter = Fitter { problem: &problem, settings: &settings };
+    let step = |s: &State, p: u8| s.steps.iter().find(|a| a.prim == p).copied();
+    let (mut neighbours, mut warm_solves, mut cold_solves) = (0, 0, 0);
+    let (mut warm_off, mut cold_off) = (0.0, 0.0);
+    for mv in polish::moves(&problem, &parent.state, &parent.placement, Reach::RelocateLeaves) {
+        let Some(next) = polish::apply(&problem, &rules, &parent.state, mv) else { continue };
+        let kept: Vec<_> =
+            parent.fitted_to.iter().copied().filter(|f| step(&next, f.0) == step(&parent.state, f.0)).collect();
+        let (Some(warm), Some(cold)) =
+            (fitter.judge_neighbour(&next, 0, Some(&parent)).judged, fitter.judge_neighbour(&next, 0, None).judged)
+        else {
+            continue;
+        };
+        assert_eq!(warm.candidate.fitted_to, kept, "{mv:?}");
+        assert!(kept.iter().all(|k| warm.fitted.fitted_to.contains(k)), "{mv:?}: the fit leaves them be");
+        assert!(cold.candidate.fitted_to.is_empty());
+        neighbours += 1;
+        (warm_solves, cold_solves) = (warm_solves + warm.fitting.solves, cold_solves + cold.fitting.solves);
+        for &(p, _) in &kept {
+            let off = |c: &copycell_planner::search::Candidate| {
+                (c.placement.centers[p as usize] - parent.placement.centers[p as usize]).xy().norm()
+            };
+            (warm_off, cold_off) = (warm_off + off(&warm.fitted), cold_off + off(&cold.fitted));
+        }
+    }
+    assert!(neighbours > 10, "{neighbours} neighbours");
+    assert!(2 * warm_solves < cold_solves, "{warm_solves} solves fitting against {cold_solves}");
+    assert!(warm_off < cold_off, "{warm_off} m off against {cold_off}");
 }

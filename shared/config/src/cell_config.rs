@@ -611,7 +611,7 @@ impl Default for PlannerSection {
             polish_earlier_bests: 6,
             polish_earlier_min_inferred: 4,
             polish_earlier_judged: 300,
-            polish_relocate: false,
+            polish_relocate: true,
             search_fits: 10,
             inferred_seen_cost_m2: 1e-3,
             use_foreground_mask: true,
