@@ -6,8 +6,10 @@
 //! to the convex hull of its corners, and the cells it covers in a row are one run, between
 //! where the row crosses the projections of its edges ([`Silhouette::runs`]). A box partly
 //! behind the camera is tested ray by ray, by the slab method (the boxes are axis-aligned),
-//! the rays made once per camera. `tests` checks the runs against the rays, and those against
+//! the rays made once per camera, when first needed (most structures never need them). `tests` checks the runs against the rays, and those against
 //! parry3d's ray cast.
+
+use std::sync::OnceLock;
 
 use copycell_model::{Camera, Foreground};
 use nalgebra::{IsometryMatrix3, Point3, Vector3};
@@ -23,8 +25,11 @@ pub struct Silhouette {
     camera_from_world: IsometryMatrix3<f64>,
     /// An all-background mask of the grid.
     blank: Foreground,
-    /// Per cell, row-major: the inverse of the ray's direction, per axis.
-    inverse: Vec<Vector3<f64>>,
+    /// Per cell, row-major: the inverse of the ray's direction, per axis; made when a box
+    /// partly behind the camera first needs them ([`Silhouette::hits`]).
+    inverse: OnceLock<Vec<Vector3<f64>>>,
+    /// The camera the rays leave.
+    camera: Camera,
     cell_px: u32,
     cols: u32,
     rows: u32,
@@ -71,13 +76,6 @@ impl Silhouette {
     pub fn new(camera: &Camera, mask: &Foreground) -> Silhouette {
         // Every ray leaves the camera's centre.
         let origin = Point3::from(camera.t_world_camera.translation.vector);
-        let mut inverse = Vec::with_capacity(mask.len());
-        for row in 0..mask.rows {
-            for col in 0..mask.cols {
-                let (u, v) = mask.cell_center(col, row);
-                inverse.push(pixel_ray(camera, u, v).1.map(|d| 1.0 / d));
-            }
-        }
         let mut blank = mask.clone();
         blank.clear();
         let camera_from_world = camera.t_world_camera.inverse();
@@ -85,7 +83,8 @@ impl Silhouette {
             origin,
             camera_from_world,
             blank,
-            inverse,
+            inverse: OnceLock::new(),
+            camera: camera.clone(),
             cell_px: mask.cell_px,
             cols: mask.cols,
             rows: mask.rows,
@@ -113,7 +112,12 @@ impl Silhouette {
 
     /// Whether the ray of cell `(col, row)` meets box `b` in front of the camera.
     pub fn hits(&self, col: u32, row: u32, b: &WorldBox) -> bool {
-        let inv = &self.inverse[row as usize * self.cols as usize + col as usize];
+        let inverse = self.inverse.get_or_init(|| {
+            let (blank, camera) = (&self.blank, &self.camera);
+            let cells = (0..blank.rows).flat_map(|row| (0..blank.cols).map(move |col| blank.cell_center(col, row)));
+            cells.map(|(u, v)| pixel_ray(camera, u, v).1.map(|d| 1.0 / d)).collect()
+        });
+        let inv = &inverse[row as usize * self.cols as usize + col as usize];
         let (mut near, mut far) = (0.0f64, f64::INFINITY);
         for k in 0..3 {
             let t0 = (b.min(k) - self.origin[k]) * inv[k];
