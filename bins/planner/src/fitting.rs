@@ -3,10 +3,10 @@
 //!
 //! The polish ([`crate::search`]) places every neighbour of its best build, judges it against
 //! the image and fits it to the mask before it ranks it. A neighbour starts from its parent's
-//! fit: what the move leaves as it was stays where the parent's fit put it, and only the rest
-//! is fitted ([`Fitter::judge_neighbour`]). Those steps read only the problem, the settings
-//! and the parent, and they are most of a plan's time; ranking and the exact static check
-//! are not (and the check keeps a cache). So [`judge_all`] places, judges and fits a batch of
+//! fit: a hidden primitive whose step the move keeps starts pulled where the parent's fit
+//! pulled it, and only what the move changed is fitted ([`Fitter::judge_neighbour`]). Those
+//! steps read only the problem, the settings and the parent, and they are most of a plan's
+//! time; ranking and the exact static check are not (and the check keeps a cache). So [`judge_all`] places, judges and fits a batch of
 //! neighbours on up to `threads` threads, and the search ranks them in their order, one by
 //! one, as if it had judged each in turn. The candidates the search sets aside to fit are
 //! fitted on a thread of their own while it goes on ([`Background`]). What each thread does
@@ -78,10 +78,11 @@ impl Fitter<'_> {
     /// detections, contradicts the image no more and `stands` says it stands. Up to
     /// [`FIT_SPOTS`] spots are tried for each primitive, best first, until one is kept: the
     /// QP cannot take a primitive everywhere (what stands between may push it aside).
-    /// The primitives of `settled` are not tried, and those `current` was fitted to before
-    /// ([`Candidate::fitted_to`]) stay pulled where they were. `interrupted` is polled before
-    /// each primitive; it stops the fit, keeping what was fitted. Without a mask, `current`
-    /// as it is.
+    /// The primitives of `settled` are not tried. Those `current` was fitted to before
+    /// ([`Candidate::fitted_to`]) start pulled to their spots, and unless settled are tried
+    /// again. The result says which were tried ([`Candidate::fit_tried`]: `settled` and
+    /// these). `interrupted` is polled before each primitive; it stops the fit, keeping what
+    /// was fitted. Without a mask, `current` as it is.
     pub fn fit(
         &self,
         mut current: Candidate,
@@ -90,12 +91,10 @@ impl Fitter<'_> {
         interrupted: &mut dyn FnMut() -> bool,
         work: &mut Work,
     ) -> Candidate {
-        let (problem, settings) = (self.problem, self.settings);
+        let problem = self.problem;
         let Some(mask) = &problem.mask else { return current };
-        let mut goals = positions::goals(problem, settings, &current.state);
-        for &(p, xy) in &current.fitted_to {
-            goals[p as usize] = Goal { weight: 1.0, xy };
-        }
+        let mut goals = self.goals_with(&current.state, &current.fitted_to);
+        let mut tried = settled.to_vec();
         let inferred: Vec<u8> = current
             .state
             .steps
@@ -107,6 +106,7 @@ impl Fitter<'_> {
             if interrupted() {
                 break;
             }
+            tried.push(p);
             let state = &current.state;
             let free = state.steps.iter().any(|a| a.prim == p && a.support == Support::Table)
                 && state.steps.iter().all(|a| a.support.supports().all(|b| b != p));
@@ -128,7 +128,18 @@ impl Fitter<'_> {
                 }
             }
         }
+        current.fit_tried = tried;
         current
+    }
+
+    /// The objective's pulls for `state` ([`positions::goals`]), with each inferred primitive
+    /// of `pulls` pulled to its spot as hard as a detection pulls.
+    fn goals_with(&self, state: &State, pulls: &[(u8, Vector2<f64>)]) -> Vec<Goal> {
+        let mut goals = positions::goals(self.problem, self.settings, state);
+        for &(p, xy) in pulls.iter().filter(|f| state.target_of(f.0).is_none()) {
+            goals[p as usize] = Goal { weight: 1.0, xy };
+        }
+        goals
     }
 
     /// `placed` as a candidate, if it agrees with the mask better than `current`, matches as
@@ -150,25 +161,21 @@ impl Fitter<'_> {
     /// A neighbour of the polish placed and judged, then fitted to the mask (unchecked), if
     /// it matches at least `floor` detections; [`Neighbour::judged`] says what came of it.
     ///
-    /// It starts from `parent`, the build it is a neighbour of: an inferred primitive that
-    /// the move leaves as it was (the same step) stays pulled where the parent's fit put it
-    /// ([`Candidate::fitted_to`]) and is not fitted again, nor is one the parent's fit left
-    /// where it stood if it stands within [`SETTLED_M`] of there. The fit tries only what the
-    /// move changed: most of a neighbour's fit would repeat its parent's.
+    /// It starts from `parent`, the build it is a neighbour of (fitted, as the polish's
+    /// parents are): an inferred primitive whose step the move keeps (the same support and
+    /// turn) starts pulled to the spot the parent's fit pulled it to, if it did
+    /// ([`Candidate::fitted_to`]), and is not fitted again if the parent's fit tried it
+    /// ([`Candidate::fit_tried`]) and it stands within [`SETTLED_M`] of where it stood there.
+    /// The fit tries only what the move changed: most of a neighbour's fit would repeat its
+    /// parent's.
     pub fn judge_neighbour(&self, state: &State, floor: usize, parent: Option<&Candidate>) -> Neighbour {
         let mut placing = Work::default();
-        let unchanged = |p: u8| {
-            parent.is_some_and(|parent| {
-                let step = |s: &State| s.steps.iter().find(|a| a.prim == p).copied();
-                step(state).is_some_and(|a| a.target.is_none() && Some(a) == step(&parent.state))
-            })
+        let same_step = |parent: &Candidate, p: u8| {
+            state.step_of(p).is_some_and(|a| a.target.is_none() && Some(a) == parent.state.step_of(p))
         };
         let inherited: Vec<(u8, Vector2<f64>)> =
-            parent.map_or(Vec::new(), |c| c.fitted_to.iter().copied().filter(|f| unchanged(f.0)).collect());
-        let mut goals = positions::goals(self.problem, self.settings, state);
-        for &(p, xy) in &inherited {
-            goals[p as usize] = Goal { weight: 1.0, xy };
-        }
+            parent.map_or(Vec::new(), |c| c.fitted_to.iter().copied().filter(|f| same_step(c, f.0)).collect());
+        let goals = self.goals_with(state, &inherited);
         let Ok((built, placement, matches)) = self.positioned_towards(state, &goals, Rigour::Paper, &mut placing)
         else {
             return Neighbour { placing, judged: None };
@@ -176,25 +183,22 @@ impl Fitter<'_> {
         if matches.count() < floor {
             return Neighbour { placing, judged: None };
         }
-        let pulled = |p: u8| inherited.iter().any(|f| f.0 == p);
-        let stayed = |p: u8| {
-            parent.is_some_and(|parent| {
-                let at = |c: &Placement| c.centers[p as usize];
-                unchanged(p) && (at(&placement) - at(&parent.placement)).norm() <= SETTLED_M
-            })
-        };
-        let settled: Vec<u8> = (0..self.problem.n() as u8).filter(|&p| pulled(p) || stayed(p)).collect();
+        let settled: Vec<u8> = parent.map_or(Vec::new(), |parent| {
+            let moved = |p: u8| (placement.centers[p as usize] - parent.placement.centers[p as usize]).norm();
+            parent.fit_tried.iter().copied().filter(|&p| same_step(parent, p) && moved(p) <= SETTLED_M).collect()
+        });
         let off_centre = OffCentre::of(&built, &placement);
         let mut candidate = Candidate::judged(self.problem, self.settings, built, placement, matches, off_centre);
         candidate.fitted_to = inherited;
+        candidate.fit_tried = settled.clone();
         let mut fitting = Work::default();
         let fitted = self.fit(candidate.clone(), &settled, &mut |_| true, &mut || false, &mut fitting);
         Neighbour { placing, judged: Some(Judged { candidate, fitted, fitting }) }
     }
 }
 
-/// A neighbour's inferred primitive that its parent's fit left where it stood is not fitted
-/// again if it stands within this of there (m) ([`Fitter::judge_neighbour`]).
+/// A neighbour's inferred primitive that its parent's fit tried is not fitted again if it
+/// stands within this of where it stood in the parent (m) ([`Fitter::judge_neighbour`]).
 pub const SETTLED_M: f64 = 0.001;
 
 /// A neighbour of the polish, judged ([`Fitter::judge_neighbour`]).

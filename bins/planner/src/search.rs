@@ -74,11 +74,15 @@ pub struct Candidate {
     pub untidiness: f64,
     /// Cells where its silhouette and the scene's foreground mask disagree (0 without one).
     pub disagreement: usize,
-    /// The inferred primitives the mask fit pulled to a spot, and where
-    /// ([`crate::fitting::Fitter::fit`]): the positions' QP pulls them there as hard as a
-    /// detection pulls, in every later fit of the build and in its neighbours that leave
-    /// them as they stand.
+    /// The inferred primitives the mask fit pulled to a spot, and the spot
+    /// ([`crate::fitting::Fitter::fit`]): every later fit of the build, and the polish's
+    /// neighbours of it that keep such a primitive's step, start with the positions' QP
+    /// pulling them there as hard as a detection pulls.
     pub fitted_to: Vec<(u8, Vector2<f64>)>,
+    /// The inferred primitives the mask fit tried where they stand in this placement, moved
+    /// or not: a neighbour of the polish that keeps one's step and leaves it within
+    /// [`crate::fitting::SETTLED_M`] of here need not try it again.
+    pub fit_tried: Vec<u8>,
 }
 
 impl Candidate {
@@ -135,6 +139,7 @@ impl Candidate {
             untidiness,
             disagreement,
             fitted_to: Vec::new(),
+            fit_tried: Vec::new(),
         }
     }
 }
@@ -346,7 +351,8 @@ struct Run<'a> {
     asides: Background<'a>,
     aside_bests: Vec<Rank>,
     /// The polish's neighbours judged so far, by their steps, with the floor each was judged
-    /// at ([`Fitter::judge_neighbour`]).
+    /// at ([`Fitter::judge_neighbour`]); the judgement started from the fit of the parent
+    /// that met the neighbour first.
     met: HashMap<Vec<Action>, (usize, Neighbour)>,
     /// The structures the exact check found standing.
     standing: stability::Standing,
@@ -891,10 +897,12 @@ impl<'a> Run<'a> {
     fn polish_from(&mut self, earlier: bool, started: Instant, cancel: &mut dyn FnMut() -> bool) -> Option<StopReason> {
         let budget = self.stats.polish_moves + self.settings.planner.polish_moves;
         let reach = if self.settings.planner.polish_relocate { Reach::RelocateLeaves } else { Reach::Local };
-        while let Some(best) = &self.best {
-            let parent = best.clone();
-            let state = best.state.clone();
-            let moves = polish::moves(self.problem, &state, &best.placement, reach);
+        while let Some(best) = self.best.clone() {
+            // The neighbours start from the best fitted to the mask ([`Fitter::judge_neighbour`]):
+            // a best the search kept, or a neighbour kept unfitted, is fitted here first.
+            let parent = self.fitted_parent(best, started, cancel);
+            let state = &parent.state;
+            let moves = polish::moves(self.problem, state, &parent.placement, reach);
             let kept = self.kept;
             // The neighbours, in the moves' order, as many as the budget allows.
             let mut neighbours = Vec::new();
@@ -904,7 +912,7 @@ impl<'a> Run<'a> {
                     cut_short = true;
                     break;
                 }
-                let Some(next) = polish::apply(self.problem, &self.rules, &state, mv) else { continue };
+                let Some(next) = polish::apply(self.problem, &self.rules, state, mv) else { continue };
                 // And the same with a detection left open matched, if the move lets one be.
                 let claimed = polish::claim(self.problem, &self.rules, &next);
                 neighbours.push(next);
@@ -956,6 +964,25 @@ impl Run<'_> {
         let fitted = self.fit_candidate(best, true, &mut poll);
         self.best = Some(fitted);
         stop
+    }
+
+    /// `best`, the build the polish's next neighbours come from, fitted to the mask
+    /// ([`Run::fit_candidate`], each move checked) unless every inferred primitive of it was
+    /// tried already ([`Candidate::fit_tried`]); the fitted build becomes the best if it
+    /// ranks above it. The neighbours, fitted, are ranked against a fitted best. Like the
+    /// polish, the fit stops when the caller cancels or the time limit passes.
+    fn fitted_parent(&mut self, best: Candidate, started: Instant, cancel: &mut dyn FnMut() -> bool) -> Candidate {
+        let untried =
+            |c: &Candidate| c.state.steps.iter().any(|a| a.target.is_none() && !c.fit_tried.contains(&a.prim));
+        if self.problem.mask.is_none() || !untried(&best) {
+            return best;
+        }
+        let limit = self.settings.time_limit;
+        let fitted = self.fit_candidate(best, true, &mut || interruption(limit, started, cancel).is_some());
+        if self.beats(&fitted) {
+            self.best = Some(fitted.clone());
+        }
+        fitted
     }
 
     /// `current` fitted to the mask ([`Fitter::fit`]), each move kept only if (when
@@ -1036,7 +1063,8 @@ impl Run<'_> {
     }
 
     /// Keeps a placed, judged and fitted neighbour of the polish ([`Fitter::judge_neighbour`])
-    /// if it beats the best and stands; failing that, the neighbour unfitted, if it does. A
+    /// if it beats the best and stands; failing that, the neighbour before its own fit
+    /// (placed with the pulls it inherited from its parent), if it does. A
     /// neighbour often frees a hidden primitive (a support it no longer needs), which the fit
     /// then puts where the mask shows one.
     fn rank_neighbour(&mut self, neighbour: Neighbour) {

@@ -168,6 +168,11 @@ impl State {
         Some(self.target[prim as usize]).filter(|&t| t != NONE)
     }
 
+    /// The step that placed `prim`, if one did.
+    pub fn step_of(&self, prim: u8) -> Option<Action> {
+        self.steps.iter().find(|a| a.prim == prim).copied()
+    }
+
     /// How far `action`'s detection would sit, horizontally, from the middle of its supports
     /// when all of them are detected primitives; 0 when one is inferred (its place is free
     /// to follow) or the action matches nothing.

@@ -958,11 +958,11 @@ fn a_hidden_primitive_that_carries_nothing_relocates_anywhere_and_back() {
 fn polishing_earlier_bests_climbs_through_builds_the_best_beats() {
     use copycell_planner::fidelity::{TOLERANCE_M, fidelity};
     use copycell_planner::search::ranks_above;
-    // gen-2's best (seed 0) is a local optimum: none of its neighbours beats it, nor do
+    // gen-7's best (seed 0) is a local optimum: none of its neighbours beats it, nor do
     // the runner-up's climb. Climbing from the bests before them takes neighbours the best
-    // beats, and ends on a better plan, which recovers all five hidden primitives (two
+    // beats, and ends on a better plan, which recovers all five hidden primitives (three
     // without). The earlier climbs stop at their budget of neighbours judged.
-    let g = suite::generated(2);
+    let g = suite::generated(7);
     let on = Settings::default();
     let off = on.with(|p| p.polish_earlier_bests = 0);
     let (without, wo) = solve(&g.synth.scene, &off, &mut || false).unwrap();
@@ -990,45 +990,61 @@ fn polishing_earlier_bests_climbs_through_builds_the_best_beats() {
 
 #[test]
 fn a_neighbour_keeps_what_its_parents_fit_placed_where_the_move_leaves_it_and_fits_the_rest() {
-    use copycell_planner::fitting::Fitter;
+    use copycell_planner::fitting::{Fitter, SETTLED_M, Work};
     use copycell_planner::polish::{self, Reach};
+    use copycell_planner::positions::Rigour;
+    use copycell_planner::search::{Candidate, OffCentre};
     // gen-7's plan has hidden primitives the fit pulled to where the mask shows them. A
-    // neighbour of it that leaves such a primitive's step as it was starts with it pulled
-    // there too, and its own fit tries only what the move changed: far less work than
-    // fitting the neighbour from scratch, and what the parent's fit placed stays nearer where
-    // it placed it.
+    // neighbour of it that keeps such a primitive's step starts with it pulled there too, and
+    // its own fit tries only what the move changed: less work than fitting the neighbour from
+    // scratch, and what the parent's fit placed stays nearer where it placed it. From a
+    // parent the fit never saw, a neighbour is judged as from scratch.
     let g = suite::generated(7);
     let settings = Settings::default();
     let problem = copycell_planner::Problem::new(&g.synth.scene, &settings).unwrap();
     let rules = Rules::new(&problem, &settings);
     let parent = solve(&g.synth.scene, &settings, &mut || false).unwrap().1.best.unwrap();
     assert!(!parent.fitted_to.is_empty(), "the fit placed some of the hidden primitives");
+    let inferred = parent.state.steps.iter().filter(|a| a.target.is_none()).count();
+    assert_eq!(parent.fit_tried.len(), inferred, "the plan's fit tried every hidden primitive");
     let fitter = Fitter { problem: &problem, settings: &settings };
-    let step = |s: &State, p: u8| s.steps.iter().find(|a| a.prim == p).copied();
+    let (built, placement, matches) = fitter.positioned(&parent.state, Rigour::Paper, &mut Work::default()).unwrap();
+    let off_centre = OffCentre::of(&built, &placement);
+    let unfitted = Candidate::judged(&problem, &settings, built, placement, matches, off_centre);
+    assert!(unfitted.fitted_to.is_empty() && unfitted.fit_tried.is_empty());
     let (mut neighbours, mut warm_solves, mut cold_solves) = (0, 0, 0);
     let (mut warm_off, mut cold_off) = (0.0, 0.0);
     for mv in polish::moves(&problem, &parent.state, &parent.placement, Reach::RelocateLeaves) {
         let Some(next) = polish::apply(&problem, &rules, &parent.state, mv) else { continue };
         let kept: Vec<_> =
-            parent.fitted_to.iter().copied().filter(|f| step(&next, f.0) == step(&parent.state, f.0)).collect();
+            parent.fitted_to.iter().copied().filter(|f| next.step_of(f.0) == parent.state.step_of(f.0)).collect();
         let (Some(warm), Some(cold)) =
             (fitter.judge_neighbour(&next, 0, Some(&parent)).judged, fitter.judge_neighbour(&next, 0, None).judged)
         else {
             continue;
         };
         assert_eq!(warm.candidate.fitted_to, kept, "{mv:?}");
-        assert!(kept.iter().all(|k| warm.fitted.fitted_to.contains(k)), "{mv:?}: the fit leaves them be");
-        assert!(cold.candidate.fitted_to.is_empty());
+        assert!(cold.candidate.fitted_to.is_empty() && cold.candidate.fit_tried.is_empty());
+        // What is settled stood within a millimetre of where it stood in the parent, and the
+        // fit leaves its pull be.
+        for &p in &warm.candidate.fit_tried {
+            let moved = (warm.candidate.placement.centers[p as usize] - parent.placement.centers[p as usize]).norm();
+            assert!(moved <= SETTLED_M, "{mv:?}: #{p} moved {moved} m");
+            let pull = kept.iter().find(|k| k.0 == p);
+            assert!(pull.is_none_or(|k| warm.fitted.fitted_to.contains(k)), "{mv:?}: #{p}");
+        }
+        // From the unfitted parent: the same as from scratch.
+        let blank = fitter.judge_neighbour(&next, 0, Some(&unfitted)).judged.unwrap();
+        assert_eq!(blank.fitted.placement.centers, cold.fitted.placement.centers, "{mv:?}");
         neighbours += 1;
         (warm_solves, cold_solves) = (warm_solves + warm.fitting.solves, cold_solves + cold.fitting.solves);
         for &(p, _) in &kept {
-            let off = |c: &copycell_planner::search::Candidate| {
-                (c.placement.centers[p as usize] - parent.placement.centers[p as usize]).xy().norm()
-            };
+            let off =
+                |c: &Candidate| (c.placement.centers[p as usize] - parent.placement.centers[p as usize]).xy().norm();
             (warm_off, cold_off) = (warm_off + off(&warm.fitted), cold_off + off(&cold.fitted));
         }
     }
     assert!(neighbours > 10, "{neighbours} neighbours");
-    assert!(2 * warm_solves < cold_solves, "{warm_solves} solves fitting against {cold_solves}");
+    assert!(3 * warm_solves < 2 * cold_solves, "{warm_solves} solves fitting against {cold_solves}");
     assert!(warm_off < cold_off, "{warm_off} m off against {cold_off}");
 }

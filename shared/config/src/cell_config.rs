@@ -606,7 +606,7 @@ impl Default for PlannerSection {
             contradiction_penalty: 0.5,
             evidence_patience_rollouts: 600,
             refine_rollouts: 0,
-            polish_moves: 200,
+            polish_moves: 300,
             polish_runner_up: true,
             polish_earlier_bests: 6,
             polish_earlier_min_inferred: 4,
