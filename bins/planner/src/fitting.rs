@@ -1,12 +1,13 @@
 //! Placing builds and fitting their inferred primitives to the foreground mask, apart from
 //! the search's own state, so that threads can share the work.
 //!
-//! The polish ([`crate::search`]) places every neighbour of its best build, judges it against
-//! the image and fits it to the mask before it ranks it. A neighbour starts from its parent's
-//! fit: a hidden primitive whose step the move keeps starts pulled where the parent's fit
-//! pulled it, and only what the move changed is fitted ([`Fitter::judge_neighbour`]). Those
-//! steps read only the problem, the settings and the parent, and they are most of a plan's
-//! time; ranking and the exact static check are not (and the check keeps a cache). So [`judge_all`] places, judges and fits a batch of
+//! The polish ([`crate::search`]) fits its best build to the mask, then places every neighbour
+//! of it, judges it against the image and fits it to the mask before it ranks it. A neighbour
+//! starts from its parent's fit: a hidden primitive the move leaves as it was starts pulled
+//! where the parent's fit pulled it, and only what the move changed is fitted again
+//! ([`Fitter::judge_neighbour`]). Those steps read only the problem, the settings and the
+//! parent, and they are most of a plan's time; ranking and the exact static check are not
+//! (and the check keeps a cache). So [`judge_all`] places, judges and fits a batch of
 //! neighbours on up to `threads` threads, and the search ranks them in their order, one by
 //! one, as if it had judged each in turn. The candidates the search sets aside to fit are
 //! fitted on a thread of their own while it goes on ([`Background`]). What each thread does
@@ -80,9 +81,10 @@ impl Fitter<'_> {
     /// QP cannot take a primitive everywhere (what stands between may push it aside).
     /// The primitives of `settled` are not tried. Those `current` was fitted to before
     /// ([`Candidate::fitted_to`]) start pulled to their spots, and unless settled are tried
-    /// again. The result says which were tried ([`Candidate::fit_tried`]: `settled` and
-    /// these). `interrupted` is polled before each primitive; it stops the fit, keeping what
-    /// was fitted. Without a mask, `current` as it is.
+    /// again. The result says which were tried ([`Candidate::fit_tried`]: `settled`, and
+    /// every other inferred primitive reached before an interruption). `interrupted` is
+    /// polled before each primitive; it stops the fit, keeping what was fitted. Without a
+    /// mask, `current` as it is, `fit_tried` and all.
     pub fn fit(
         &self,
         mut current: Candidate,
@@ -162,8 +164,9 @@ impl Fitter<'_> {
     /// it matches at least `floor` detections; [`Neighbour::judged`] says what came of it.
     ///
     /// It starts from `parent`, the build it is a neighbour of (fitted, as the polish's
-    /// parents are): an inferred primitive whose step the move keeps (the same support and
-    /// turn) starts pulled to the spot the parent's fit pulled it to, if it did
+    /// parents are). An inferred primitive the move leaves as it was (the same step, and the
+    /// same steps resting on it: one a move frees, or loads, the fit searches otherwise)
+    /// starts pulled to the spot the parent's fit pulled it to, if it did
     /// ([`Candidate::fitted_to`]), and is not fitted again if the parent's fit tried it
     /// ([`Candidate::fit_tried`]) and it stands within [`SETTLED_M`] of where it stood there.
     /// The fit tries only what the move changed: most of a neighbour's fit would repeat its
@@ -172,6 +175,7 @@ impl Fitter<'_> {
         let mut placing = Work::default();
         let same_step = |parent: &Candidate, p: u8| {
             state.step_of(p).is_some_and(|a| a.target.is_none() && Some(a) == parent.state.step_of(p))
+                && state.resting_on(p) == parent.state.resting_on(p)
         };
         let inherited: Vec<(u8, Vector2<f64>)> =
             parent.map_or(Vec::new(), |c| c.fitted_to.iter().copied().filter(|f| same_step(c, f.0)).collect());

@@ -79,9 +79,10 @@ pub struct Candidate {
     /// neighbours of it that keep such a primitive's step, start with the positions' QP
     /// pulling them there as hard as a detection pulls.
     pub fitted_to: Vec<(u8, Vector2<f64>)>,
-    /// The inferred primitives the mask fit tried where they stand in this placement, moved
-    /// or not: a neighbour of the polish that keeps one's step and leaves it within
-    /// [`crate::fitting::SETTLED_M`] of here need not try it again.
+    /// The inferred primitives the mask fit that made this placement tried, moved or not, or
+    /// took as settled from the parent it is a neighbour of ([`Fitter::judge_neighbour`]): a
+    /// neighbour of the polish that leaves one as it was and within
+    /// [`crate::fitting::SETTLED_M`] of where it stands here need not try it again.
     pub fit_tried: Vec<u8>,
 }
 
@@ -847,7 +848,8 @@ impl<'a> Run<'a> {
     /// Polished from an earlier best, the climb takes neighbours that the best itself beats,
     /// and so passes where a climb from the best cannot: its neighbours are all worse. The
     /// history goes on through the polish: the bests it left along its climbs are starts too
-    /// (with the mask they cost little, as a neighbour met before is not judged again), and
+    /// (with the mask they cost little, as a neighbour met before is not judged again, though
+    /// each start not fitted yet is fitted first), and
     /// what the first call leaves of it serves the second, for the candidate set aside
     /// ([`Run::finish`]), within the same budget. Measured, keeping them copies more than
     /// skipping a start whose steps were polished already, with or without the polish's own
@@ -884,10 +886,11 @@ impl<'a> Run<'a> {
         None
     }
 
-    /// Climbs from the best build by local moves ([`crate::polish`]): places every neighbour
-    /// of it, keeps the best of those that beat it (and stand), and goes on from there, until
-    /// none does or `polish_moves` more builds were placed. Like the search, it stops when the
-    /// caller cancels or the time limit passes (and says so), keeping the best so far.
+    /// Climbs from the best build by local moves ([`crate::polish`]): with the mask, fits it
+    /// first ([`Run::fitted_parent`]); places every neighbour of it, keeps the best of those
+    /// that beat it (and stand), and goes on from there, until none does or `polish_moves`
+    /// more builds were placed (0: none, and no fit either). Like the search, it stops when
+    /// the caller cancels or the time limit passes (and says so), keeping the best so far.
     fn polish(&mut self, started: Instant, cancel: &mut dyn FnMut() -> bool) -> Option<StopReason> {
         self.polish_from(false, started, cancel)
     }
@@ -898,9 +901,15 @@ impl<'a> Run<'a> {
         let budget = self.stats.polish_moves + self.settings.planner.polish_moves;
         let reach = if self.settings.planner.polish_relocate { Reach::RelocateLeaves } else { Reach::Local };
         while let Some(best) = self.best.clone() {
+            if self.stats.polish_moves >= budget {
+                return None;
+            }
             // The neighbours start from the best fitted to the mask ([`Fitter::judge_neighbour`]):
             // a best the search kept, or a neighbour kept unfitted, is fitted here first.
-            let parent = self.fitted_parent(best, started, cancel);
+            let (parent, stop) = self.fitted_parent(best, started, cancel);
+            if stop.is_some() {
+                return stop;
+            }
             let state = &parent.state;
             let moves = polish::moves(self.problem, state, &parent.placement, reach);
             let kept = self.kept;
@@ -969,20 +978,30 @@ impl Run<'_> {
     /// `best`, the build the polish's next neighbours come from, fitted to the mask
     /// ([`Run::fit_candidate`], each move checked) unless every inferred primitive of it was
     /// tried already ([`Candidate::fit_tried`]); the fitted build becomes the best if it
-    /// ranks above it. The neighbours, fitted, are ranked against a fitted best. Like the
-    /// polish, the fit stops when the caller cancels or the time limit passes.
-    fn fitted_parent(&mut self, best: Candidate, started: Instant, cancel: &mut dyn FnMut() -> bool) -> Candidate {
+    /// ranks above it, and the neighbours come from it either way. Like the polish, the fit
+    /// stops when the caller cancels or the time limit passes, and says so.
+    fn fitted_parent(
+        &mut self,
+        best: Candidate,
+        started: Instant,
+        cancel: &mut dyn FnMut() -> bool,
+    ) -> (Candidate, Option<StopReason>) {
         let untried =
             |c: &Candidate| c.state.steps.iter().any(|a| a.target.is_none() && !c.fit_tried.contains(&a.prim));
         if self.problem.mask.is_none() || !untried(&best) {
-            return best;
+            return (best, None);
         }
         let limit = self.settings.time_limit;
-        let fitted = self.fit_candidate(best, true, &mut || interruption(limit, started, cancel).is_some());
+        let mut stop = None;
+        let mut poll = || {
+            stop = interruption(limit, started, cancel);
+            stop.is_some()
+        };
+        let fitted = self.fit_candidate(best, true, &mut poll);
         if self.beats(&fitted) {
             self.best = Some(fitted.clone());
         }
-        fitted
+        (fitted, stop)
     }
 
     /// `current` fitted to the mask ([`Fitter::fit`]), each move kept only if (when

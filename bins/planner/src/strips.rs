@@ -173,6 +173,14 @@ impl State {
         self.steps.iter().find(|a| a.prim == prim).copied()
     }
 
+    /// The primitives resting on `prim`, in order.
+    pub fn resting_on(&self, prim: u8) -> Vec<u8> {
+        let mut on: Vec<u8> =
+            self.steps.iter().filter(|a| a.support.supports().any(|b| b == prim)).map(|a| a.prim).collect();
+        on.sort_unstable();
+        on
+    }
+
     /// How far `action`'s detection would sit, horizontally, from the middle of its supports
     /// when all of them are detected primitives; 0 when one is inferred (its place is free
     /// to follow) or the action matches nothing.

@@ -995,7 +995,7 @@ fn a_neighbour_keeps_what_its_parents_fit_placed_where_the_move_leaves_it_and_fi
     use copycell_planner::positions::Rigour;
     use copycell_planner::search::{Candidate, OffCentre};
     // gen-7's plan has hidden primitives the fit pulled to where the mask shows them. A
-    // neighbour of it that keeps such a primitive's step starts with it pulled there too, and
+    // neighbour of it that leaves such a primitive as it was starts with it pulled there, and
     // its own fit tries only what the move changed: less work than fitting the neighbour from
     // scratch, and what the parent's fit placed stays nearer where it placed it. From a
     // parent the fit never saw, a neighbour is judged as from scratch.
@@ -1016,8 +1016,11 @@ fn a_neighbour_keeps_what_its_parents_fit_placed_where_the_move_leaves_it_and_fi
     let (mut warm_off, mut cold_off) = (0.0, 0.0);
     for mv in polish::moves(&problem, &parent.state, &parent.placement, Reach::RelocateLeaves) {
         let Some(next) = polish::apply(&problem, &rules, &parent.state, mv) else { continue };
-        let kept: Vec<_> =
-            parent.fitted_to.iter().copied().filter(|f| next.step_of(f.0) == parent.state.step_of(f.0)).collect();
+        // The pulls a neighbour inherits: of the primitives it leaves as they were, the same
+        // step and the same steps resting on them.
+        let same =
+            |p: u8| next.step_of(p) == parent.state.step_of(p) && next.resting_on(p) == parent.state.resting_on(p);
+        let kept: Vec<_> = parent.fitted_to.iter().copied().filter(|f| same(f.0)).collect();
         let (Some(warm), Some(cold)) =
             (fitter.judge_neighbour(&next, 0, Some(&parent)).judged, fitter.judge_neighbour(&next, 0, None).judged)
         else {

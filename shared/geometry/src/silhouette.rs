@@ -6,8 +6,8 @@
 //! to the convex hull of its corners, and the cells it covers in a row are one run, between
 //! where the row crosses the projections of its edges ([`Silhouette::runs`]). A box partly
 //! behind the camera is tested ray by ray, by the slab method (the boxes are axis-aligned),
-//! the rays made once per camera, when first needed (most structures never need them). `tests` checks the runs against the rays, and those against
-//! parry3d's ray cast.
+//! the rays made once per camera, when first needed (most structures never need them).
+//! `tests` checks the runs against the rays, and those against parry3d's ray cast.
 
 use std::sync::OnceLock;
 
