@@ -110,8 +110,7 @@ impl Fitter<'_> {
             }
             tried.push(p);
             let state = &current.state;
-            let free = state.steps.iter().any(|a| a.prim == p && a.support == Support::Table)
-                && state.steps.iter().all(|a| a.support.supports().all(|b| b != p));
+            let free = state.step_of(p).is_some_and(|a| a.support == Support::Table) && state.resting_on(p).is_empty();
             let boxes = current.placement.world_boxes(problem, state);
             'spots: for xy in mask.best_spots(&boxes, p as usize, free, FIT_SPOTS) {
                 let mut trial = goals.clone();
@@ -173,12 +172,12 @@ impl Fitter<'_> {
     /// parent's.
     pub fn judge_neighbour(&self, state: &State, floor: usize, parent: Option<&Candidate>) -> Neighbour {
         let mut placing = Work::default();
-        let same_step = |parent: &Candidate, p: u8| {
+        let unchanged = |parent: &Candidate, p: u8| {
             state.step_of(p).is_some_and(|a| a.target.is_none() && Some(a) == parent.state.step_of(p))
                 && state.resting_on(p) == parent.state.resting_on(p)
         };
         let inherited: Vec<(u8, Vector2<f64>)> =
-            parent.map_or(Vec::new(), |c| c.fitted_to.iter().copied().filter(|f| same_step(c, f.0)).collect());
+            parent.map_or(Vec::new(), |c| c.fitted_to.iter().copied().filter(|f| unchanged(c, f.0)).collect());
         let goals = self.goals_with(state, &inherited);
         let Ok((built, placement, matches)) = self.positioned_towards(state, &goals, Rigour::Paper, &mut placing)
         else {
@@ -189,7 +188,7 @@ impl Fitter<'_> {
         }
         let settled: Vec<u8> = parent.map_or(Vec::new(), |parent| {
             let moved = |p: u8| (placement.centers[p as usize] - parent.placement.centers[p as usize]).norm();
-            parent.fit_tried.iter().copied().filter(|&p| same_step(parent, p) && moved(p) <= SETTLED_M).collect()
+            parent.fit_tried.iter().copied().filter(|&p| unchanged(parent, p) && moved(p) <= SETTLED_M).collect()
         });
         let off_centre = OffCentre::of(&built, &placement);
         let mut candidate = Candidate::judged(self.problem, self.settings, built, placement, matches, off_centre);

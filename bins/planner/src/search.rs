@@ -76,7 +76,7 @@ pub struct Candidate {
     pub disagreement: usize,
     /// The inferred primitives the mask fit pulled to a spot, and the spot
     /// ([`crate::fitting::Fitter::fit`]): every later fit of the build, and the polish's
-    /// neighbours of it that keep such a primitive's step, start with the positions' QP
+    /// neighbours of it that leave such a primitive as it was, start with the positions' QP
     /// pulling them there as hard as a detection pulls.
     pub fitted_to: Vec<(u8, Vector2<f64>)>,
     /// The inferred primitives the mask fit that made this placement tried, moved or not, or
@@ -269,9 +269,9 @@ pub struct Stats {
     pub search_fits: u64,
     /// The rollout at which the search's best came to match as many detections as it does:
     /// what `patience_rollouts` counts from (after the search, the polish may set it again,
-    /// to the last rollout, when a climb from an earlier best matches more than it). A tidier build, or one contradicting the image
-    /// less, improves the best without resetting it; the search for those has a patience of
-    /// its own (`evidence_patience_rollouts`).
+    /// to the last rollout, when a climb from an earlier best matches more than it). A tidier
+    /// build, or one contradicting the image less, improves the best without resetting it;
+    /// the search for those has a patience of its own (`evidence_patience_rollouts`).
     pub matched_at: u64,
 }
 
@@ -849,9 +849,9 @@ impl<'a> Run<'a> {
     /// and so passes where a climb from the best cannot: its neighbours are all worse. The
     /// history goes on through the polish: the bests it left along its climbs are starts too
     /// (with the mask they cost little, as a neighbour met before is not judged again, though
-    /// each start not fitted yet is fitted first), and
-    /// what the first call leaves of it serves the second, for the candidate set aside
-    /// ([`Run::finish`]), within the same budget. Measured, keeping them copies more than
+    /// each start not fitted yet is fitted first), and what the first call leaves of it
+    /// serves the second, for the candidate set aside ([`Run::finish`]), within the same
+    /// budget. Measured, keeping them copies more than
     /// skipping a start whose steps were polished already, with or without the polish's own
     /// bests (twelve seeds of the generated suite, relocating and with no budget: 50.3 of 84
     /// hidden primitives recovered, against 48.9 with them and 48.3 without).
@@ -964,15 +964,27 @@ impl Run<'_> {
     /// time limit passes, keeping what it fitted so far.
     fn fit(&mut self, started: Instant, cancel: &mut dyn FnMut() -> bool) -> Option<StopReason> {
         let best = self.best.take()?;
+        let (fitted, stop) = self.fit_until_stopped(best, started, cancel);
+        self.best = Some(fitted);
+        stop
+    }
+
+    /// `current` fitted to the mask, each move checked ([`Run::fit_candidate`]), until the
+    /// caller cancels or the time limit passes, and why it stopped, if it did.
+    fn fit_until_stopped(
+        &mut self,
+        current: Candidate,
+        started: Instant,
+        cancel: &mut dyn FnMut() -> bool,
+    ) -> (Candidate, Option<StopReason>) {
         let limit = self.settings.time_limit;
         let mut stop = None;
         let mut poll = || {
             stop = interruption(limit, started, cancel);
             stop.is_some()
         };
-        let fitted = self.fit_candidate(best, true, &mut poll);
-        self.best = Some(fitted);
-        stop
+        let fitted = self.fit_candidate(current, true, &mut poll);
+        (fitted, stop)
     }
 
     /// `best`, the build the polish's next neighbours come from, fitted to the mask
@@ -991,13 +1003,7 @@ impl Run<'_> {
         if self.problem.mask.is_none() || !untried(&best) {
             return (best, None);
         }
-        let limit = self.settings.time_limit;
-        let mut stop = None;
-        let mut poll = || {
-            stop = interruption(limit, started, cancel);
-            stop.is_some()
-        };
-        let fitted = self.fit_candidate(best, true, &mut poll);
+        let (fitted, stop) = self.fit_until_stopped(best, started, cancel);
         if self.beats(&fitted) {
             self.best = Some(fitted.clone());
         }
