@@ -11,7 +11,7 @@
 //! plan.
 
 use copycell_geometry::WorldBox;
-use copycell_geometry::silhouette::{Projected, Silhouette};
+use copycell_geometry::silhouette::{CellRect, Projected, Silhouette};
 use copycell_geometry::visibility::pixel_ray;
 use copycell_model::{Camera, Foreground};
 use nalgebra::{Vector2, Vector3};
@@ -101,13 +101,13 @@ impl MaskEvidence {
         let clear = |b: &WorldBox| others.iter().all(|o| !b.intersects(o, PENETRATION_TOLERANCE));
         let here = boxes[p];
         // Only a free box looks beyond its neighbourhood, and needs the whole mask; any
-        // other is scored over the rows its moves can reach.
+        // other is scored over the cells its moves can reach.
         let cover = if free {
             Coverage::new(self, &others)
         } else {
             let reach = LOCAL_REACH_M + 2.0 * COARSE_STEP_M + MOVE_MARGIN_M;
             let around = WorldBox::new(here.center, here.half + Vector3::new(reach, reach, 0.0));
-            Coverage::over(self, &others, self.silhouette.rect_of(&self.camera, &around).rows)
+            Coverage::over(self, &others, self.silhouette.rect_of(&self.camera, &around))
         };
         let start = cover.cost_of(self, &here);
         let reach = Vector2::repeat(LOCAL_REACH_M);
@@ -223,7 +223,7 @@ fn weight(e: &MaskEvidence, covered: &Foreground, col: u32, row: u32) -> isize {
     }
 }
 
-/// A little more than a grid point's rounding past its region's edge (m), so that the rows
+/// A little more than a grid point's rounding past its region's edge (m), so that the cells
 /// [`Coverage::over`] holds reach every box the local search scores.
 const MOVE_MARGIN_M: f64 = 0.002;
 
@@ -232,17 +232,19 @@ const MOVE_MARGIN_M: f64 = 0.002;
 struct Coverage {
     /// The cells the boxes cover.
     covered: Foreground,
-    /// The rows `rows.0..rows.1` the tables below hold (all of them, unless
-    /// [`Coverage::over`] was asked for fewer).
-    rows: (u32, u32),
+    /// The cells the tables below hold (all of them, unless [`Coverage::over`] was asked
+    /// for fewer).
+    held: CellRect,
     /// Per row, the cost ([`Coverage::cost`]) of the cells before each column: row
-    /// `rows.0 + r`'s cells `0..c` cost `before[r * (cols + 1) + c]`, so that a run costs
-    /// two lookups.
+    /// `held.rows.0 + r`'s cells `held.cols.0..held.cols.0 + c` cost
+    /// `before[r * (width + 1) + c]`, so that a run costs two lookups.
     before: Vec<isize>,
-    cols: usize,
-    /// How many cells of the structure they leave uncovered in cells `0..c` of rows
-    /// `rows.0..rows.0 + r`, at `open[r * (cols + 1) + c]`: the most a box over a range of
-    /// cells can gain ([`Coverage::best_possible`]).
+    /// How many columns the tables hold.
+    width: usize,
+    /// How many cells of the structure they leave uncovered in cells
+    /// `held.cols.0..held.cols.0 + c` of rows `held.rows.0..held.rows.0 + r`, at
+    /// `open[r * (width + 1) + c]`: the most a box over a range of cells can gain
+    /// ([`Coverage::best_possible`]).
     open: Vec<isize>,
     /// The cells of the structure they leave unexplained, in groups of at least
     /// [`MIN_SPOT_GAIN`] touching cells (a thinner sliver beside a detected box is its pose's
@@ -254,7 +256,7 @@ impl Coverage {
     /// What `others` cover, over the whole mask, with the unexplained cells
     /// ([`Coverage::reaching`]).
     fn new(e: &MaskEvidence, others: &[WorldBox]) -> Coverage {
-        let mut cover = Coverage::over(e, others, (0, e.mask.rows));
+        let mut cover = Coverage::over(e, others, CellRect { cols: (0, e.mask.cols), rows: (0, e.mask.rows) });
         cover.unexplained = match e.mask.without(&cover.covered) {
             None => Vec::new(),
             Some(open) => groups(&open, |c, r| c >= 0 && r >= 0 && open.get(c as u32, r as u32))
@@ -266,33 +268,39 @@ impl Coverage {
         cover
     }
 
-    /// What `others` cover, its tables over rows `rows.0..rows.1` only, and no unexplained
-    /// cells: a box is scored as over the whole mask, quickly within those rows.
-    fn over(e: &MaskEvidence, others: &[WorldBox], rows: (u32, u32)) -> Coverage {
+    /// What `others` cover, its tables over the cells of `held` only, and no unexplained
+    /// cells: a box is scored as over the whole mask, quickly within those cells.
+    fn over(e: &MaskEvidence, others: &[WorldBox], held: CellRect) -> Coverage {
         let covered = e.silhouette.render(&e.camera, others);
-        let cols = e.mask.cols as usize;
-        let height = rows.1.saturating_sub(rows.0) as usize;
-        let mut before = Vec::with_capacity((cols + 1) * height);
-        let mut open = vec![0; (cols + 1) * (height + 1)];
-        for (r, row) in (rows.0..rows.1).enumerate() {
-            let mut sum = 0;
-            let mut in_row = 0;
-            before.push(sum);
-            for col in 0..e.mask.cols {
-                let w = weight(e, &covered, col, row);
-                sum += w;
-                in_row += isize::from(w < 0);
-                before.push(sum);
-                let at = (r + 1) * (cols + 1) + col as usize + 1;
-                open[at] = open[at - cols - 1] + in_row;
+        let held = if held.is_empty() { CellRect { cols: (0, 0), rows: (0, 0) } } else { held };
+        let width = (held.cols.1 - held.cols.0) as usize;
+        let height = (held.rows.1 - held.rows.0) as usize;
+        let mut before = vec![0; (width + 1) * height];
+        let mut open = vec![0; (width + 1) * (height + 1)];
+        // [`weight`] of each cell, read straight off both masks' words: the tables are most
+        // of what a coverage over the whole mask costs.
+        let (covered_bits, mask_bits) = (covered.words(), e.mask.words());
+        let bit = |words: &[u64], i: usize| (words[i / 64] >> (i % 64) & 1) as isize;
+        for (r, row) in (held.rows.0..held.rows.1).enumerate() {
+            let first = row as usize * e.mask.cols as usize + held.cols.0 as usize;
+            let (mut sum, mut in_row) = (0, 0);
+            for c in 0..width {
+                let i = first + c;
+                let (uncovered, structure) = (1 - bit(covered_bits, i), bit(mask_bits, i));
+                sum += uncovered * (1 - 2 * structure);
+                in_row += uncovered * structure;
+                before[r * (width + 1) + c + 1] = sum;
+                let at = (r + 1) * (width + 1) + c + 1;
+                open[at] = open[at - width - 1] + in_row;
             }
         }
-        Coverage { covered, rows, before, cols, open, unexplained: Vec::new() }
+        Coverage { covered, held, before, width, open, unexplained: Vec::new() }
     }
 
-    /// Whether the tables hold rows `rows.0..rows.1`.
-    fn holds(&self, rows: (u32, u32)) -> bool {
-        self.rows.0 <= rows.0 && rows.1 <= self.rows.1
+    /// Whether the tables hold the cells `cols.0..cols.1` of rows `rows.0..rows.1`.
+    fn holds(&self, cols: (u32, u32), rows: (u32, u32)) -> bool {
+        let h = &self.held;
+        h.rows.0 <= rows.0 && rows.1 <= h.rows.1 && h.cols.0 <= cols.0 && cols.1 <= h.cols.1
     }
 
     /// The least [`Coverage::cost`] a box could have, `seen` its projection: every uncovered
@@ -302,10 +310,11 @@ impl Coverage {
         if r.is_empty() {
             return 0;
         }
-        if !self.holds(r.rows) {
+        if !self.holds(r.cols, r.rows) {
             return isize::MIN;
         }
-        let at = |c: u32, row: u32| self.open[(row - self.rows.0) as usize * (self.cols + 1) + c as usize];
+        let h = &self.held;
+        let at = |c: u32, row: u32| self.open[(row - h.rows.0) as usize * (self.width + 1) + (c - h.cols.0) as usize];
         -(at(r.cols.1, r.rows.1) - at(r.cols.0, r.rows.1) - at(r.cols.1, r.rows.0) + at(r.cols.0, r.rows.0))
     }
 
@@ -319,11 +328,13 @@ impl Coverage {
     fn cost(&self, e: &MaskEvidence, seen: &Projected) -> isize {
         let mut c = 0;
         seen.runs(|row, first, last| {
-            if self.holds((row, row + 1)) {
-                let at = (row - self.rows.0) as usize * (self.cols + 1);
-                c += self.before[at + last as usize + 1] - self.before[at + first as usize];
+            if self.holds((first, last + 1), (row, row + 1)) {
+                let h = &self.held;
+                let at = (row - h.rows.0) as usize * (self.width + 1);
+                let (first, last) = ((first - h.cols.0) as usize, (last - h.cols.0) as usize);
+                c += self.before[at + last + 1] - self.before[at + first];
             } else {
-                // A row the tables do not hold, cell by cell.
+                // A run the tables do not hold, cell by cell.
                 c += (first..=last).map(|col| weight(e, &self.covered, col, row)).sum::<isize>();
             }
         });
@@ -450,16 +461,17 @@ mod tests {
         (wall, brick, MaskEvidence::new(&camera, &mask, Vector2::new(0.5, 0.0)))
     }
 
-    /// Tables over some rows score a box as the tables over all of them do, within those
-    /// rows and beyond, and bound it alike where they can.
+    /// Tables over some cells score a box as the tables over all of them do, within those
+    /// cells and beyond, and bound it alike where they can.
     #[test]
-    fn a_coverage_over_some_rows_scores_as_one_over_all() {
+    fn a_coverage_over_some_cells_scores_as_one_over_all() {
         let (wall, brick, evidence) = wall_and_brick();
         let whole = Coverage::new(&evidence, &[wall]);
         let around = WorldBox::new(brick.center, brick.half + Vector3::new(0.03, 0.03, 0.0));
-        let rows = evidence.silhouette.rect_of(&evidence.camera, &around).rows;
-        assert!(rows.1 - rows.0 < evidence.mask.rows / 2, "{rows:?}");
-        let part = Coverage::over(&evidence, &[wall], rows);
+        let held = evidence.silhouette.rect_of(&evidence.camera, &around);
+        assert!(held.rows.1 - held.rows.0 < evidence.mask.rows / 2, "{held:?}");
+        assert!(held.cols.1 - held.cols.0 < evidence.mask.cols / 2, "{held:?}");
+        let part = Coverage::over(&evidence, &[wall], held);
         let (mut inside, mut beyond) = (0, 0);
         for i in -8..=8 {
             for j in -8..=8 {
@@ -475,7 +487,7 @@ mod tests {
                 }
             }
         }
-        assert!(inside > 20 && beyond > 20, "{inside} within the rows, {beyond} beyond");
+        assert!(inside > 20 && beyond > 20, "{inside} within the cells, {beyond} beyond");
     }
 
     /// A primitive the plan leaves out shows as a solid patch of disagreement; one a few

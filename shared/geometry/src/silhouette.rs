@@ -167,9 +167,9 @@ impl Projected<'_> {
     /// The cells whose rays meet the box, as runs `(row, first col, last col)`, row by row.
     /// A box wholly in front of the camera projects to the convex hull of its corners'
     /// projections, and a ray meets the box exactly where its pixel lies in that hull; the
-    /// hull's edges are projections of the box's edges, and every projected edge lies in the
-    /// hull, so a row's run spans the projected edges that cross the row's line of cell
-    /// centres ([`Edges::span`]). No ray is cast. A box partly behind the camera is tested
+    /// hull's edges are projections of the box's silhouette edges ([`Edges::of`]), so a
+    /// row's run spans those of them that cross the row's line of cell centres
+    /// ([`Edges::span`]). No ray is cast. A box partly behind the camera is tested
     /// cell by cell (runs of one cell).
     pub fn runs(&self, mut run: impl FnMut(u32, u32, u32)) {
         let s = self.silhouette;
@@ -213,39 +213,62 @@ struct Edge {
     slope: f64,
 }
 
-/// A box's twelve edges in the image, for finding where a row's line crosses them.
+/// The edges of a box's outline in the image, for finding where a row's line crosses them.
 struct Edges {
+    /// Its silhouette edges (4 or 6 of the 12; all 12 when the camera's centre lies in the
+    /// plane of a face), then unused ones.
     edges: [Edge; 12],
+    count: usize,
     /// The corners' bounding rectangle `(u_min, v_min, u_max, v_max)`.
     bounds: (f64, f64, f64, f64),
 }
 
 impl Edges {
-    /// `b`'s edges in `camera`'s image (`camera_from_world`, its pose inverted), `None` if
+    /// `b`'s outline in `camera`'s image (`camera_from_world`, its pose inverted), `None` if
     /// a corner lies behind the camera.
+    ///
+    /// A box is convex, so its projection is bounded by its silhouette edges: those between
+    /// a face turned towards the camera's centre and one turned away. Every other edge
+    /// projects inside, and a row crosses the outline where it crosses those few edges.
     fn of(camera: &Camera, camera_from_world: &IsometryMatrix3<f64>, b: &WorldBox) -> Option<Edges> {
         let corners = projected_corners(camera, camera_from_world, b)?;
+        let eye = camera.t_world_camera.translation.vector;
+        // Per axis and side (bit set: the high side), whether that face is turned towards
+        // the camera; `None` when the camera lies in a face's plane.
+        let mut facing = [[false; 2]; 3];
+        let mut edge_on = false;
+        for k in 0..3 {
+            facing[k] = [eye[k] < b.min(k), eye[k] > b.max(k)];
+            edge_on |= eye[k] == b.min(k) || eye[k] == b.max(k);
+        }
         let mut edges = [Edge::default(); 12];
-        let mut k = 0;
+        let mut count = 0;
         for i in 0..8 {
-            for bit in [1, 2, 4] {
+            for axis in 0..3 {
+                let bit = 1 << axis;
                 if i & bit != 0 {
+                    continue;
+                }
+                // The edge along `axis` meets the faces of the other two axes on `i`'s sides.
+                let (j, k) = ((axis + 1) % 3, (axis + 2) % 3);
+                let side = |a: usize| usize::from(i & (1 << a) != 0);
+                if !edge_on && facing[j][side(j)] == facing[k][side(k)] {
                     continue;
                 }
                 let (p, q) = (corners[i], corners[i | bit]);
                 let (lo, hi) = if p.1 <= q.1 { (p, q) } else { (q, p) };
                 let slope = if hi.1 > lo.1 { (hi.0 - lo.0) / (hi.1 - lo.1) } else { 0.0 };
-                edges[k] = Edge { lo, hi, slope };
-                k += 1;
+                edges[count] = Edge { lo, hi, slope };
+                count += 1;
             }
         }
-        Some(Edges { edges, bounds: bounds(&corners) })
+        Some(Edges { edges, count, bounds: bounds(&corners) })
     }
 
     /// Where the hull meets the line of pixels at `v`: its lowest and highest `u`.
     fn span(&self, v: f64) -> Option<(f64, f64)> {
         let (mut u0, mut u1) = (f64::INFINITY, f64::NEG_INFINITY);
-        for &Edge { lo: (lo_u, lo_v), hi: (hi_u, hi_v), slope } in &self.edges {
+        for &Edge { lo: (lo_u, lo_v), hi: (hi_u, hi_v), slope } in &self.edges[..self.count] {
             if v < lo_v || v > hi_v {
                 continue;
             }
@@ -339,5 +362,42 @@ mod tests {
             }
         }
         assert!(cells > 10_000, "the boxes cover {cells} cells");
+    }
+
+    /// The outline is right where the silhouette edges are few or ambiguous: a box seen from
+    /// straight above (four of them), and boxes with the camera's centre in the plane of a
+    /// face (which fall back to all twelve edges).
+    #[test]
+    fn the_outline_holds_from_above_and_with_a_face_seen_edge_on() {
+        let front = camera();
+        let eye = front.t_world_camera.translation.vector;
+        // Straight down from (0.5, 0, 0.6), image x along world x.
+        let down = Rotation3::from_matrix_unchecked(Matrix3::new(1.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, -1.0));
+        let above = Camera {
+            t_world_camera: IsometryMatrix3::from_parts(Translation3::new(0.5, 0.0, 0.6), down),
+            ..front.clone()
+        };
+        let under = WorldBox::new(Vector3::new(0.5213, 0.0137, 0.05), Vector3::new(0.0811, 0.0397, 0.05));
+        let level = WorldBox::new(Vector3::new(0.6, 0.05, eye.z - 0.0625), Vector3::new(0.05, 0.05, 0.0625));
+        let beside = WorldBox::new(Vector3::new(eye.x - 0.125, 0.1, 0.05), Vector3::new(0.125, 0.05, 0.05));
+        assert_eq!(level.max(2), eye.z);
+        assert_eq!(beside.max(0), eye.x);
+        for (cam, b) in [(&above, under), (&front, level), (&front, beside)] {
+            let mask = Foreground::for_camera(cam, 4).unwrap();
+            let s = Silhouette::new(cam, &mask);
+            let mut from_runs = vec![false; mask.len()];
+            s.runs(cam, &b, |row, first, last| {
+                for col in first..=last {
+                    from_runs[(row * mask.cols + col) as usize] = true;
+                }
+            });
+            let mut cells = 0;
+            for (col, row) in (CellRect { cols: (0, mask.cols), rows: (0, mask.rows) }).cells() {
+                let hit = s.hits(col, row, &b);
+                cells += usize::from(hit);
+                assert_eq!(from_runs[(row * mask.cols + col) as usize], hit, "{b:?} at ({col}, {row})");
+            }
+            assert!(cells > 50, "{b:?} covers {cells} cells");
+        }
     }
 }
