@@ -13,7 +13,7 @@
 //!
 //! [`fitting`] places, judges and fits the polish's neighbours, on several threads.
 //! [`convex`] is the one gateway to clarabel; [`active_set`] is the exact solver the position
-//! problems use. [`synth`] and [`suite`] make the benchmark's scenes, [`verify`] and [`bench`]
+//! problems use, and [`simplex`] the one the static check's LP uses. [`synth`] and [`suite`] make the benchmark's scenes, [`verify`] and [`bench`]
 //! judge plans, [`render`] draws them, and [`service`] is the process's logic.
 
 pub mod active_set;
@@ -35,6 +35,7 @@ pub mod reward;
 pub mod search;
 pub mod service;
 pub mod settings;
+pub mod simplex;
 pub mod stability;
 pub mod strips;
 pub mod suite;

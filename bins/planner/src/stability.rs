@@ -4,7 +4,8 @@
 //! primitives its operator named) over the rectangle where its bottom face meets their top
 //! faces. The structure stands if contact forces exist at the corners of those rectangles,
 //! pushing (never pulling) and within the friction cone, that hold every body in
-//! equilibrium: a linear feasibility problem, solved by clarabel. The rectangles are first
+//! equilibrium: a linear feasibility problem, solved by the simplex method
+//! ([`crate::simplex`]). The rectangles are first
 //! shrunk by the stability margin, so a structure that passes keeps its centres of mass at
 //! least that far inside their support regions. With `check_prefixes` every intermediate
 //! structure of the build order is checked, since the arm builds them all. Bodies that do not
@@ -22,9 +23,9 @@ use std::collections::HashSet;
 
 use nalgebra::{Vector2, Vector3};
 
-use crate::convex::{Program, Row, SolveError};
 use crate::positions::Placement;
 use crate::problem::Problem;
+use crate::simplex::Equations;
 use crate::strips::{State, Support};
 
 const GRAVITY: f64 = 9.81;
@@ -173,6 +174,18 @@ impl Contact {
             Vector3::new(hi.x, hi.y, z),
             Vector3::new(lo.x, hi.y, z),
         ]
+    }
+
+    /// The sign of its force on body `b`: the lower body pushes the upper one up (+1) and is
+    /// pushed down (−1); `None` if `b` is neither.
+    fn sign_on(&self, b: usize) -> Option<f64> {
+        if self.upper == b {
+            Some(1.0)
+        } else if self.lower == Some(b) {
+            Some(-1.0)
+        } else {
+            None
+        }
     }
 
     /// Whether a vertical force at `p` can be made of pushes at the corners (to within
@@ -350,7 +363,10 @@ fn split(first: &Contact, second: &Contact, centre: &Vector2<f64>) -> Option<(f6
 const EDGE_TOLERANCE_M: f64 = 1e-9;
 
 /// Whether contact forces within the friction cones hold every member body in equilibrium:
-/// the LP.
+/// the LP, as a system in nonnegative unknowns ([`crate::simplex`]). The force a lower body
+/// exerts on an upper one at a corner of their contact lies in the friction pyramid
+/// `|fx|, |fy| ≤ μ/√2 · fz`, the cone spanned by its four edges `(±μ/√2, ±μ/√2, 1)`: the
+/// unknowns are each corner's pushes along those four.
 fn stands_by_lp(
     problem: &Problem,
     steps: &[crate::strips::Action],
@@ -359,55 +375,41 @@ fn stands_by_lp(
     contacts: &[Contact],
     friction: f64,
 ) -> bool {
-    // Variables: (fx, fy, fn) per corner, the force the lower body exerts on the upper one.
-    let var = |c: usize, corner: usize, axis: usize| 3 * (4 * c + corner) + axis;
-    let mut prog = Program::new(3 * 4 * contacts.len());
-    prog.p_diag = vec![1e-3; prog.n];
     let mu = friction / std::f64::consts::SQRT_2;
-    for c in 0..contacts.len() {
-        for corner in 0..4 {
-            let (fx, fy, fz) = (var(c, corner, 0), var(c, corner, 1), var(c, corner, 2));
-            prog.inequalities.push(Row::new(&[(fz, -1.0)], 0.0));
-            for f in [fx, fy] {
-                prog.inequalities.push(Row::new(&[(f, 1.0), (fz, -mu)], 0.0));
-                prog.inequalities.push(Row::new(&[(f, -1.0), (fz, -mu)], 0.0));
-            }
-        }
-    }
+    let edges = [
+        Vector3::new(mu, mu, 1.0),
+        Vector3::new(mu, -mu, 1.0),
+        Vector3::new(-mu, mu, 1.0),
+        Vector3::new(-mu, -mu, 1.0),
+    ];
+    let unknown = |c: usize, corner: usize, edge: usize| 16 * c + 4 * corner + edge;
+    let mut system = Equations::new(16 * contacts.len());
     for (b, step) in steps.iter().enumerate().filter(|&(b, _)| member(b)) {
         let prim = step.prim as usize;
         let mass = problem.types[problem.prims[prim].ty].mass_kg;
         let com = placement.centers[prim];
-        let mut rows: [Vec<(usize, f64)>; 6] = Default::default();
+        // Per unknown touching the body: the force and the torque about its centre of mass
+        // that a unit push along it gives the body.
+        let mut wrenches: Vec<(usize, Vector3<f64>, Vector3<f64>)> = Vec::new();
         for (c, contact) in contacts.iter().enumerate() {
-            let sign = if contact.upper == b {
-                1.0
-            } else if contact.lower == Some(b) {
-                -1.0
-            } else {
-                continue;
-            };
+            let Some(sign) = contact.sign_on(b) else { continue };
             for (corner, p) in contact.corners().iter().enumerate() {
                 let r = p - com;
-                let (fx, fy, fz) = (var(c, corner, 0), var(c, corner, 1), var(c, corner, 2));
-                rows[0].push((fx, sign));
-                rows[1].push((fy, sign));
-                rows[2].push((fz, sign));
-                // r × F = (ry fz − rz fy, rz fx − rx fz, rx fy − ry fx)
-                rows[3].extend([(fz, sign * r.y), (fy, -sign * r.z)]);
-                rows[4].extend([(fx, sign * r.z), (fz, -sign * r.x)]);
-                rows[5].extend([(fy, sign * r.x), (fx, -sign * r.y)]);
+                for (e, edge) in edges.iter().enumerate() {
+                    let force = edge * sign;
+                    wrenches.push((unknown(c, corner, e), force, r.cross(&force)));
+                }
             }
         }
-        for (i, terms) in rows.into_iter().enumerate() {
-            let rhs = if i == 2 { mass * GRAVITY } else { 0.0 };
-            prog.equalities.push(Row { terms, rhs });
+        for axis in 0..3 {
+            let weight = if axis == 2 { mass * GRAVITY } else { 0.0 };
+            system.push(wrenches.iter().map(|w| (w.0, w.1[axis])), weight);
+        }
+        for axis in 0..3 {
+            system.push(wrenches.iter().map(|w| (w.0, w.2[axis])), 0.0);
         }
     }
-    match prog.solve() {
-        Ok(_) => true,
-        Err(SolveError::Infeasible) | Err(SolveError::Numerical(_)) => false,
-    }
+    system.solvable()
 }
 
 #[cfg(test)]
@@ -418,39 +420,126 @@ mod tests {
     use crate::settings::Settings;
     use crate::suite;
 
+    /// Every prefix of 40 random builds of each of `scenes` that the positions place, with its
+    /// contacts: `visit(problem, build, placement, k, contacts)`, `k` the prefix's steps.
+    fn each_prefix(
+        scenes: &[crate::synth::Synthesized],
+        settings: &Settings,
+        mut visit: impl FnMut(&Problem, &State, &Placement, usize, &[Contact]),
+    ) {
+        let margin = settings.planner.stability_margin_m;
+        for scene in scenes {
+            let problem = Problem::new(&scene.scene, settings).unwrap();
+            for seed in 0..40 {
+                let state = random_build(&problem, settings, seed);
+                let Ok(p) = place_as(&problem, settings, &state, Rigour::Paper) else { continue };
+                let built = state.reordered(&problem, &p.order);
+                let p = Placement { order: (0..built.steps.len()).collect(), ..p };
+                for k in 1..=built.steps.len() {
+                    let all = |_: usize| true;
+                    let Some(contacts) = contacts(&problem, &built, &p, k, &all, margin) else { continue };
+                    visit(&problem, &built, &p, k, &contacts);
+                }
+            }
+        }
+    }
+
     /// The test without friction is sufficient: whatever it finds standing, the LP does too.
     /// And it answers for most of what stands, bridges included, so that most checks need
     /// no LP.
     #[test]
     fn what_stands_without_friction_stands_by_the_lp() {
         let settings = Settings::default().with(|p| p.use_foreground_mask = false);
-        let (friction, margin) = (settings.planner.friction, settings.planner.stability_margin_m);
+        let friction = settings.planner.friction;
         let (mut checked, mut by_lp, mut without_friction, mut bridged) = (0, 0, 0, 0);
         let scenes =
             [suite::paper_structures().swap_remove(2).synth, suite::generated(29).synth, suite::generated(17).synth];
-        for scene in &scenes {
-            let problem = Problem::new(&scene.scene, &settings).unwrap();
-            for seed in 0..40 {
-                let state = random_build(&problem, &settings, seed);
-                let Ok(p) = place_as(&problem, &settings, &state, Rigour::Paper) else { continue };
-                let built = state.reordered(&problem, &p.order);
-                let p = Placement { order: (0..built.steps.len()).collect(), ..p };
-                for k in 1..=built.steps.len() {
-                    let all = |_: usize| true;
-                    let Some(contacts) = contacts(&problem, &built, &p, k, &all, margin) else { continue };
-                    let lp = stands_by_lp(&problem, &built.steps[..k], &p, &all, &contacts, friction);
-                    let vertical = stands_without_friction(&problem, &built, &p, k, &all, &contacts);
-                    assert!(lp || !vertical, "seed {seed}, {k} steps: stands without friction, falls by the LP");
-                    checked += 1;
-                    by_lp += usize::from(lp);
-                    without_friction += usize::from(vertical);
-                    let has_bridge = built.steps[..k].iter().any(|s| s.support.supports().count() == 2);
-                    bridged += usize::from(vertical && has_bridge);
-                }
-            }
-        }
+        each_prefix(&scenes, &settings, |problem, built, p, k, contacts| {
+            let all = |_: usize| true;
+            let lp = stands_by_lp(problem, &built.steps[..k], p, &all, contacts, friction);
+            let vertical = stands_without_friction(problem, built, p, k, &all, contacts);
+            assert!(lp || !vertical, "{k} steps of {built:?}: stands without friction, falls by the LP");
+            checked += 1;
+            by_lp += usize::from(lp);
+            without_friction += usize::from(vertical);
+            let has_bridge = built.steps[..k].iter().any(|s| s.support.supports().count() == 2);
+            bridged += usize::from(vertical && has_bridge);
+        });
         assert!(by_lp + 100 < checked, "too few fall: {by_lp} of {checked} stand");
         assert!(10 * without_friction >= 9 * by_lp, "{without_friction} of {by_lp} answered without the LP");
         assert!(bridged > 50, "only {bridged} bridged structures answered without the LP");
+    }
+
+    /// The LP as this check first posed it, for clarabel's interior-point method: each
+    /// corner's force `(fx, fy, fz)` with `fz ≥ 0` and `|fx|, |fy| ≤ μ/√2 · fz`.
+    fn stands_by_clarabel(
+        problem: &Problem,
+        steps: &[crate::strips::Action],
+        placement: &Placement,
+        contacts: &[Contact],
+        friction: f64,
+    ) -> bool {
+        use crate::convex::{Program, Row};
+        let var = |c: usize, corner: usize, axis: usize| 3 * (4 * c + corner) + axis;
+        let mut prog = Program::new(3 * 4 * contacts.len());
+        prog.p_diag = vec![1e-3; prog.n];
+        let mu = friction / std::f64::consts::SQRT_2;
+        for c in 0..contacts.len() {
+            for corner in 0..4 {
+                let (fx, fy, fz) = (var(c, corner, 0), var(c, corner, 1), var(c, corner, 2));
+                prog.inequalities.push(Row::new(&[(fz, -1.0)], 0.0));
+                for f in [fx, fy] {
+                    prog.inequalities.push(Row::new(&[(f, 1.0), (fz, -mu)], 0.0));
+                    prog.inequalities.push(Row::new(&[(f, -1.0), (fz, -mu)], 0.0));
+                }
+            }
+        }
+        for (b, step) in steps.iter().enumerate() {
+            let prim = step.prim as usize;
+            let mass = problem.types[problem.prims[prim].ty].mass_kg;
+            let com = placement.centers[prim];
+            let mut rows: [Vec<(usize, f64)>; 6] = Default::default();
+            for (c, contact) in contacts.iter().enumerate() {
+                let Some(sign) = contact.sign_on(b) else { continue };
+                for (corner, p) in contact.corners().iter().enumerate() {
+                    let r = p - com;
+                    let (fx, fy, fz) = (var(c, corner, 0), var(c, corner, 1), var(c, corner, 2));
+                    rows[0].push((fx, sign));
+                    rows[1].push((fy, sign));
+                    rows[2].push((fz, sign));
+                    rows[3].extend([(fz, sign * r.y), (fy, -sign * r.z)]);
+                    rows[4].extend([(fx, sign * r.z), (fz, -sign * r.x)]);
+                    rows[5].extend([(fy, sign * r.x), (fx, -sign * r.y)]);
+                }
+            }
+            for (i, terms) in rows.into_iter().enumerate() {
+                let rhs = if i == 2 { mass * GRAVITY } else { 0.0 };
+                prog.equalities.push(Row { terms, rhs });
+            }
+        }
+        prog.solve().is_ok()
+    }
+
+    /// The simplex method gives the LP's answer, as clarabel does, on every structure of
+    /// random builds of three scenes (1 688 stand, 49 of them by friction alone, and 112 fall).
+    #[test]
+    fn the_simplex_answers_as_the_interior_point_method_does() {
+        let settings = Settings::default().with(|p| p.use_foreground_mask = false);
+        let friction = settings.planner.friction;
+        let (mut stand, mut fall, mut by_friction) = (0, 0, 0);
+        let scenes =
+            [suite::paper_structures().swap_remove(1).synth, suite::generated(6).synth, suite::generated(17).synth];
+        each_prefix(&scenes, &settings, |problem, built, p, k, contacts| {
+            let all = |_: usize| true;
+            let steps = &built.steps[..k];
+            let simplex = stands_by_lp(problem, steps, p, &all, contacts, friction);
+            let clarabel = stands_by_clarabel(problem, steps, p, contacts, friction);
+            assert_eq!(simplex, clarabel, "{k} steps of {built:?}");
+            stand += usize::from(simplex);
+            fall += usize::from(!simplex);
+            by_friction += usize::from(simplex && !stands_without_friction(problem, built, p, k, &all, contacts));
+        });
+        assert!(stand > 100 && fall > 100, "{stand} stand, {fall} fall");
+        assert!(by_friction >= 10, "only {by_friction} of {stand} stand by friction alone");
     }
 }
