@@ -4,6 +4,8 @@
 //! plans that match as many detections, the search prefers fewer contradictions, and only a
 //! plan without any stops it (see [`crate::search`]).
 
+use std::sync::OnceLock;
+
 use copycell_geometry::WorldBox;
 use copycell_geometry::visibility::{visibility, visible_at_least};
 use copycell_model::Camera;
@@ -59,12 +61,7 @@ pub fn hiding_spots(
     inferred_max: f64,
     hand_height: f64,
 ) -> Vec<Vec<Spot>> {
-    let steps = (SPOT_REACH_M / SPOT_PITCH_M) as i32;
-    let mut grid: Vec<Vector2<f64>> = (-steps..=steps)
-        .flat_map(|i| (-steps..=steps).map(move |j| Vector2::new(i as f64, j as f64) * SPOT_PITCH_M))
-        .filter(|d| d.norm() <= SPOT_REACH_M)
-        .collect();
-    grid.sort_by(|a, b| a.norm().total_cmp(&b.norm()).then(a.x.total_cmp(&b.x)).then(a.y.total_cmp(&b.y)));
+    let grid = spot_grid();
     let mut order: Vec<usize> = (0..types.len()).collect();
     let footprint = |size: &Vector3<f64>| size.x * size.y;
     order.sort_by(|&a, &b| footprint(&types[b].0).total_cmp(&footprint(&types[a].0)).then(a.cmp(&b)));
@@ -118,6 +115,22 @@ pub fn hiding_spots(
         }
     }
     spots
+}
+
+/// The offsets from the anchor that [`hiding_spots`] tries, nearest first (ties by x, then y):
+/// the points of a grid [`SPOT_PITCH_M`] apart within [`SPOT_REACH_M`], sorted once.
+fn spot_grid() -> &'static [Vector2<f64>] {
+    static GRID: OnceLock<Vec<Vector2<f64>>> = OnceLock::new();
+    GRID.get_or_init(|| {
+        let steps = (SPOT_REACH_M / SPOT_PITCH_M) as i32;
+        let mut grid: Vec<(f64, Vector2<f64>)> = (-steps..=steps)
+            .flat_map(|i| (-steps..=steps).map(move |j| Vector2::new(i as f64, j as f64) * SPOT_PITCH_M))
+            .map(|d| (d.norm(), d))
+            .filter(|(norm, _)| *norm <= SPOT_REACH_M)
+            .collect();
+        grid.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.x.total_cmp(&b.1.x)).then(a.1.y.total_cmp(&b.1.y)));
+        grid.into_iter().map(|(_, d)| d).collect()
+    })
 }
 
 /// What the scene's camera says of one candidate.

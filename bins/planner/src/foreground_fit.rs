@@ -147,7 +147,8 @@ impl MaskEvidence {
             while out[ty].len() < count {
                 let cover = Coverage::new(self, &boxes);
                 let mut found: Option<(isize, Vector2<f64>, bool)> = None;
-                for rotated in [false, true] {
+                // A square footprint turned is the same box.
+                for rotated in [false, true].into_iter().filter(|&r| !r || size.x != size.y) {
                     let b = WorldBox::primitive(&size, rotated, Vector3::new(0.0, 0.0, table_z + size.z / 2.0));
                     let Some(region) = cover.reaching(self, &b) else { continue };
                     let mut best = (-(MIN_SPOT_GAIN as isize) + 1, Vector2::zeros());
@@ -182,14 +183,20 @@ pub const SPOT_SEPARATION_M: f64 = 0.03;
 /// flood fill from a cell of `seeds` (a member outside `seeds` is reached only through them).
 fn groups(seeds: &Foreground, member: impl Fn(i64, i64) -> bool) -> Vec<Vec<(u32, u32)>> {
     let cols = i64::from(seeds.cols);
-    let mut seen = vec![false; seeds.len()];
+    // One bit per cell.
+    let mut seen = vec![0u64; seeds.len().div_ceil(64)];
+    let mut visit = |c: i64, r: i64| {
+        let i = (r * cols + c) as usize;
+        let fresh = seen[i / 64] & 1 << (i % 64) == 0;
+        seen[i / 64] |= 1 << (i % 64);
+        fresh
+    };
     let mut out = Vec::new();
     for (c, r) in seeds.cells() {
         let (c, r) = (i64::from(c), i64::from(r));
-        if seen[(r * cols + c) as usize] || !member(c, r) {
+        if !member(c, r) || !visit(c, r) {
             continue;
         }
-        seen[(r * cols + c) as usize] = true;
         let mut group = vec![(c as u32, r as u32)];
         let mut k = 0;
         while k < group.len() {
@@ -197,8 +204,7 @@ fn groups(seeds: &Foreground, member: impl Fn(i64, i64) -> bool) -> Vec<Vec<(u32
             k += 1;
             for (dc, dr) in [(-1, -1), (0, -1), (1, -1), (-1, 0), (1, 0), (-1, 1), (0, 1), (1, 1)] {
                 let (nc, nr) = (c + dc, r + dr);
-                if member(nc, nr) && !seen[(nr * cols + nc) as usize] {
-                    seen[(nr * cols + nc) as usize] = true;
+                if member(nc, nr) && visit(nc, nr) {
                     group.push((nc as u32, nr as u32));
                 }
             }
