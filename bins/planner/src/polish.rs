@@ -8,7 +8,9 @@
 //! swapped give a detection the height it was seen at; a detected plate resting off the end
 //! of one detected plate bridges two of them; a cube matched to a false positive, swapped
 //! with the hidden brick under a column, gives the column the height at which a detection
-//! left out takes the brick above ([`claim`]). These moves list such neighbours; the search
+//! left out takes the brick above ([`claim`]); a hidden column of a cube, a brick and two
+//! plates under a detection stands as tall in any order, and the mask tells which order it
+//! is. These moves list such neighbours; the search
 //! places and scores them as it does its rollouts, and keeps one only if it beats the best.
 //! Optionally ([`Reach::RelocateLeaves`]) a hidden primitive that carries nothing may also
 //! move to any other support, at any height, turned either way: the rollout that placed it
@@ -25,6 +27,9 @@ use crate::strips::{Action, Rules, State, Support};
 /// filter's own tolerance for a bridge's two legs.
 const SAME_HEIGHT_M: f64 = 1e-9;
 
+/// The most primitives one [`Move::Reorder`] restacks.
+pub const MAX_COLUMN: usize = 5;
+
 /// One local change to a complete build.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Move {
@@ -34,6 +39,11 @@ pub enum Move {
     /// the other's place in the build and carries what the other carried (a detection's
     /// place taken by a primitive of another type is no longer matched).
     Exchange { a: u8, b: u8 },
+    /// Restack a column of at least three inferred primitives ([`columns`]) in another
+    /// order of their types: `order[i]` takes `column[i]`'s place, for `i < len`, each
+    /// keeping its own yaw. The column keeps its height, so what rests on its top stays where
+    /// it is; an order that one exchange gives is an [`Move::Exchange`], not this.
+    Reorder { column: [u8; MAX_COLUMN], order: [u8; MAX_COLUMN], len: u8 },
     /// Rest primitive `prim`, detected or inferred, on `support` instead, at the same
     /// height, so that nothing above it moves up or down.
     Rest { prim: u8, support: Support },
@@ -52,7 +62,8 @@ pub enum Reach {
 }
 
 /// Every move on `state` within `reach`, in a fixed order: turns of its inferred primitives
-/// first (they keep every height), then exchanges of them, then new supports for any
+/// first (they keep every height), then reorders of their columns (which keep what they
+/// carry where it is), then exchanges of them, then new supports for any
 /// primitive, then (with [`Reach::RelocateLeaves`]) relocations of the inferred ones that
 /// carry nothing.
 /// `placement` is where the build stands, which tells a new bridge's lower support from its
@@ -62,6 +73,9 @@ pub fn moves(problem: &Problem, state: &State, placement: &Placement, reach: Rea
     let square = |a: &Action| problem.types[problem.prims[a.prim as usize].ty].square;
     let mut out: Vec<Move> = inferred.iter().filter(|a| !square(a)).map(|a| Move::Turn { prim: a.prim }).collect();
     let ty = |p: u8| problem.prims[p as usize].ty;
+    for column in columns(problem, state) {
+        out.extend(reorders(problem, &column));
+    }
     for (i, x) in state.steps.iter().enumerate() {
         for y in &state.steps[i + 1..] {
             if (x.target.is_none() || y.target.is_none()) && ty(x.prim) != ty(y.prim) {
@@ -143,6 +157,82 @@ pub fn moves(problem: &Problem, state: &State, placement: &Placement, reach: Rea
     out
 }
 
+/// The columns of `state`'s inferred primitives: runs of at least three, bottom first, each
+/// but the lowest resting on the one below alone, which carries nothing else. At most
+/// [`MAX_COLUMN`] of a longer run, from its bottom.
+pub fn columns(problem: &Problem, state: &State) -> Vec<Vec<u8>> {
+    let n = problem.n();
+    let mut carried: Vec<Vec<u8>> = vec![Vec::new(); n];
+    for a in &state.steps {
+        for b in a.support.supports() {
+            carried[b as usize].push(a.prim);
+        }
+    }
+    // The inferred primitive resting on inferred `p` alone, if `p` carries only it.
+    let next = |p: u8| match carried[p as usize][..] {
+        [q] if state.target_of(q).is_none() && state.step_of(q).is_some_and(|a| a.support == Support::On(p)) => Some(q),
+        _ => None,
+    };
+    let mut out = Vec::new();
+    for a in state.steps.iter().filter(|a| a.target.is_none()) {
+        let below = match a.support {
+            Support::On(b) if state.target_of(b).is_none() => Some(b),
+            _ => None,
+        };
+        if below.is_some_and(|b| next(b) == Some(a.prim)) {
+            continue;
+        }
+        let mut column = vec![a.prim];
+        while let Some(q) = next(column[column.len() - 1]).filter(|_| column.len() < MAX_COLUMN) {
+            column.push(q);
+        }
+        if column.len() >= 3 {
+            out.push(column);
+        }
+    }
+    out
+}
+
+/// The reorders of `column` ([`Move::Reorder`]): one per order of its types other than its
+/// own and those one exchange gives, in lexicographic order of the permutations; each place
+/// taken by the first primitive of its type not placed yet.
+fn reorders(problem: &Problem, column: &[u8]) -> Vec<Move> {
+    let ty = |p: u8| problem.prims[p as usize].ty;
+    let types: Vec<usize> = column.iter().map(|&p| ty(p)).collect();
+    let mut seen: Vec<Vec<usize>> = vec![types.clone()];
+    let mut out = Vec::new();
+    let mut perm: Vec<usize> = (0..column.len()).collect();
+    loop {
+        let order_types: Vec<usize> = perm.iter().map(|&i| types[i]).collect();
+        let differing = order_types.iter().zip(&types).filter(|(a, b)| a != b).count();
+        if differing > 2 && !seen.contains(&order_types) {
+            seen.push(order_types.clone());
+            let mut used = vec![false; column.len()];
+            let mut order = [0u8; MAX_COLUMN];
+            for (slot, &t) in order.iter_mut().zip(&order_types) {
+                let k = (0..column.len()).find(|&k| !used[k] && types[k] == t).unwrap_or(0);
+                used[k] = true;
+                *slot = column[k];
+            }
+            let mut places = [0u8; MAX_COLUMN];
+            places[..column.len()].copy_from_slice(column);
+            out.push(Move::Reorder { column: places, order, len: column.len() as u8 });
+        }
+        if !next_permutation(&mut perm) {
+            return out;
+        }
+    }
+}
+
+/// The next permutation of `p` in lexicographic order; `false` after the last.
+fn next_permutation(p: &mut [usize]) -> bool {
+    let Some(i) = (1..p.len()).rev().find(|&i| p[i - 1] < p[i]) else { return false };
+    let j = (i..p.len()).rev().find(|&j| p[j] > p[i - 1]).unwrap_or(i);
+    p.swap(i - 1, j);
+    p[i..].reverse();
+    true
+}
+
 /// Which of the `n` primitives `prim` carries, directly or through others.
 fn carried_by(state: &State, n: usize, prim: u8) -> Vec<bool> {
     let mut above = vec![false; n];
@@ -163,9 +253,13 @@ fn carried_by(state: &State, n: usize, prim: u8) -> Vec<bool> {
 /// `state` with `mv` made, if the changed build passes the operator filter step by step. Its
 /// steps keep their order, except that a primitive waits for its new supports.
 pub fn apply(problem: &Problem, rules: &Rules, state: &State, mv: Move) -> Option<State> {
+    // Who stands where `p` stood.
     let swap = |p: u8| match mv {
         Move::Exchange { a, b } if p == a => b,
         Move::Exchange { a, b } if p == b => a,
+        Move::Reorder { column, order, len } => {
+            column[..len as usize].iter().position(|&c| c == p).map_or(p, |i| order[i])
+        }
         _ => p,
     };
     let changed = state.steps.iter().map(|step| {
@@ -180,6 +274,7 @@ pub fn apply(problem: &Problem, rules: &Rules, state: &State, mv: Move) -> Optio
         // detection's place no longer matches it.
         let turned = match mv {
             Move::Relocate { prim, rotated, .. } if prim == step.prim => rotated,
+            Move::Reorder { .. } => state.step_of(prim).is_some_and(|a| a.rotated),
             _ => step.rotated != matches!(mv, Move::Turn { prim } if prim == step.prim),
         };
         let rotated = turned && !problem.types[problem.prims[prim as usize].ty].square;

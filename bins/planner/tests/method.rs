@@ -903,6 +903,21 @@ fn with_the_mask_a_primitive_the_estimator_missed_in_plain_view_is_copied() {
     assert!(!near || contradictions > 0, "{near} {contradictions}");
 }
 
+/// `g`'s problem, its operator filter and its true build.
+fn true_build_of(g: &BenchScene, settings: &Settings) -> (copycell_planner::Problem, Rules, State) {
+    let problem = copycell_planner::Problem::new(&g.synth.scene, settings).unwrap();
+    let rules = Rules::new(&problem, settings);
+    let truth = copycell_planner::synth::truth_build(&g.synth, &problem);
+    (problem, rules, truth)
+}
+
+/// A build's steps by primitive: builds that differ only in the order of their steps are one.
+fn by_prim(state: &State) -> Vec<copycell_planner::strips::Action> {
+    let mut steps = state.steps.clone();
+    steps.sort_by_key(|a| a.prim);
+    steps
+}
+
 #[test]
 fn a_hidden_primitive_that_carries_nothing_relocates_anywhere_and_back() {
     use copycell_planner::polish::{self, Move, Reach};
@@ -911,11 +926,8 @@ fn a_hidden_primitive_that_carries_nothing_relocates_anywhere_and_back() {
     // gen-16's hidden pillar (truth #5) bridges two detected bricks and carries nothing. The
     // local moves cannot take it down to the table (another height), nor back up; with
     // relocation it goes down, and from there, of all its relocations, one restores the build.
-    let g = suite::generated(16);
-    let settings = Settings::default();
-    let problem = copycell_planner::Problem::new(&g.synth.scene, &settings).unwrap();
-    let rules = Rules::new(&problem, &settings);
-    let truth = copycell_planner::synth::truth_build(&g.synth, &problem);
+    let (g, settings) = (suite::generated(16), Settings::default());
+    let (problem, rules, truth) = true_build_of(&g, &settings);
     let pillar = truth.steps.iter().find(|a| a.prim == 5).copied().unwrap();
     assert!(pillar.target.is_none() && matches!(pillar.support, Support::Along { .. }), "{pillar:?}");
     let placed = |state: &State| place_as(&problem, &settings, state, Rigour::Paper).unwrap();
@@ -935,16 +947,11 @@ fn a_hidden_primitive_that_carries_nothing_relocates_anywhere_and_back() {
     let carrier = |p: u8| p == 2 || on_table.target_of(p).is_some();
     assert!(moves.iter().all(|m| !matches!(m, Move::Relocate { prim, .. } if carrier(*prim))));
     assert!(on_table.target_of(2).is_none() && on_table.steps.iter().any(|a| a.support == Support::On(2)));
-    let sorted = |state: &State| {
-        let mut steps = state.steps.clone();
-        steps.sort_by_key(|a| a.prim);
-        steps
-    };
     let back = moves
         .iter()
         .filter(|m| matches!(m, Move::Relocate { prim: 5, .. }))
         .filter_map(|&m| polish::apply(&problem, &rules, &on_table, m))
-        .filter(|next| sorted(next) == sorted(&truth))
+        .filter(|next| by_prim(next) == by_prim(&truth))
         .count();
     assert_eq!(back, 1, "one relocation restores the build");
     // The setting takes the polish there: after the same search, it judges more neighbours.
@@ -952,6 +959,61 @@ fn a_hidden_primitive_that_carries_nothing_relocates_anywhere_and_back() {
     let (_, local) = solve(&g.synth.scene, &settings.with(|p| p.polish_relocate = false), &mut || false).unwrap();
     assert_eq!(far.stats.rollouts, local.stats.rollouts);
     assert!(far.stats.judged > local.stats.judged, "{:?} vs {:?}", far.stats, local.stats);
+}
+
+#[test]
+fn a_hidden_column_restacks_in_any_order_of_its_types_at_its_height() {
+    use copycell_planner::polish::{self, Move, Reach};
+    use copycell_planner::positions::{Rigour, place_as};
+    // gen-02 hides a column of two plates, a cube and a brick under a detected brick: any
+    // order of them stands as tall. From the truth, the reorders are the orders of its types
+    // that one exchange does not give; each keeps the column's top where it is, and from
+    // any of them one restores the truth.
+    let (g, settings) = (suite::generated(2), Settings::default());
+    let (problem, rules, truth) = true_build_of(&g, &settings);
+    let columns = polish::columns(&problem, &truth);
+    let type_name = |p: u8| problem.types[problem.prims[p as usize].ty].name.as_str();
+    let names = |column: &[u8]| column.iter().map(|&p| type_name(p)).collect::<Vec<_>>();
+    assert_eq!(columns.len(), 1, "{columns:?}");
+    let column = columns[0].clone();
+    assert_eq!(names(&column), ["plate-160", "plate-160", "cube-40", "brick-80"]);
+    let top = *column.last().unwrap();
+    let carried: Vec<_> = truth.steps.iter().filter(|a| a.support.supports().any(|b| b == top)).collect();
+    assert!(carried.len() == 1 && carried[0].target.is_some(), "{carried:?}");
+    let placed = |state: &State| place_as(&problem, &settings, state, Rigour::Paper).unwrap();
+    let reorders = |state: &State| {
+        polish::moves(&problem, state, &placed(state), Reach::RelocateLeaves)
+            .into_iter()
+            .filter(|m| matches!(m, Move::Reorder { .. }))
+            .collect::<Vec<_>>()
+    };
+    // Twelve orders of the four types, less its own and the five one exchange gives.
+    let moves = reorders(&truth);
+    assert_eq!(moves.len(), 6, "{moves:?}");
+    let height = |state: &State| state.steps.iter().map(|a| state.top(&problem, a.prim)).fold(0.0, f64::max);
+    let mut applied = 0;
+    for m in moves {
+        let Some(next) = polish::apply(&problem, &rules, &truth, m) else { continue };
+        applied += 1;
+        let Move::Reorder { order, len, .. } = m else { unreachable!() };
+        let new_top = order[len as usize - 1];
+        assert!((next.top(&problem, new_top) - truth.top(&problem, top)).abs() < 1e-12, "{m:?}");
+        assert_eq!(height(&next), height(&truth), "{m:?}");
+        assert!(next.steps.iter().any(|a| a.target == carried[0].target && a.support.supports().any(|b| b == new_top)));
+        let back = reorders(&next)
+            .into_iter()
+            .filter_map(|m| polish::apply(&problem, &rules, &next, m))
+            .filter(|s| by_prim(s) == by_prim(&truth))
+            .count();
+        let exchanged = polish::moves(&problem, &next, &placed(&next), Reach::Local)
+            .into_iter()
+            .filter(|m| matches!(m, Move::Exchange { .. }))
+            .filter_map(|m| polish::apply(&problem, &rules, &next, m))
+            .filter(|s| by_prim(s) == by_prim(&truth))
+            .count();
+        assert_eq!(back + exchanged, 1, "{m:?}: one move restores the truth");
+    }
+    assert!(applied >= 3, "only {applied} reorders pass the operator filter");
 }
 
 #[test]

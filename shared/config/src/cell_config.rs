@@ -521,9 +521,10 @@ pub struct PlannerSection {
     /// first). Stops early when every one sits within the match tolerance of it.
     pub refine_rollouts: u64,
     /// Once the search stops, at most this many neighbouring builds placed to polish the
-    /// best: an inferred primitive turned, two of different types swapped, or a primitive
-    /// resting on other supports, keeping a neighbour that explains the image better, or as
-    /// well and is tidier (0: off). The limit holds for each plan polished.
+    /// best: an inferred primitive turned, two of different types swapped, a column of
+    /// inferred ones restacked in another order, or a primitive resting on other supports,
+    /// keeping a neighbour that explains the image better, or as well and is tidier (0: off).
+    /// The limit holds for each plan polished.
     pub polish_moves: u64,
     /// Polish the search's runner-up too (the best plan before its last), and keep the better
     /// of the two polished plans: the runner-up is often another structure, whose neighbours
