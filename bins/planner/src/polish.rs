@@ -10,9 +10,9 @@
 //! with the hidden brick under a column, gives the column the height at which a detection
 //! left out takes the brick above ([`claim`]); a hidden column of a cube, a brick and two
 //! plates under a detection stands as tall in any order, and the mask tells which order it
-//! is. These moves list such neighbours; the search
-//! places and scores them as it does its rollouts, and keeps one only if it beats the best.
-//! Optionally ([`Reach::RelocateLeaves`]) a hidden primitive that carries nothing may also
+//! is; a hidden pillar under a plate stands as tall as two hidden bricks. These moves list
+//! such neighbours; the search places and scores them as it does its rollouts, and keeps one
+//! only if it beats the best. Optionally ([`Reach::RelocateLeaves`]) a hidden primitive that carries nothing may also
 //! move to any other support, at any height, turned either way: the rollout that placed it
 //! put it where no detection needed it, often on the table, where the mask shows it bridging
 //! two detected primitives or standing beside one.
@@ -44,6 +44,16 @@ pub enum Move {
     /// keeping its own yaw. The column keeps its height, so what rests on its top stays where
     /// it is; an order that one exchange gives is an [`Move::Exchange`], not this.
     Reorder { column: [u8; MAX_COLUMN], order: [u8; MAX_COLUMN], len: u8 },
+    /// Put inferred primitive `prim` where inferred `lower` stands, and in its place
+    /// `lower` with `upper` on it, both inferred and carrying nothing (but `upper`, if it
+    /// stands on `lower` already), as tall together as `prim`: what `prim` carried rests on
+    /// `upper`, at the same height. Each keeps its yaw.
+    Split { prim: u8, lower: u8, upper: u8 },
+    /// The inverse of a split: inferred `upper`, resting on inferred `lower` alone, which
+    /// carries nothing else, and the two take the place of inferred `into`, which carries
+    /// nothing and stands as tall as they do, and `into` takes theirs: what `upper` carried
+    /// rests on `into`.
+    Merge { lower: u8, upper: u8, into: u8 },
     /// Rest primitive `prim`, detected or inferred, on `support` instead, at the same
     /// height, so that nothing above it moves up or down.
     Rest { prim: u8, support: Support },
@@ -55,15 +65,15 @@ pub enum Move {
 /// How far the polish's moves reach.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Reach {
-    /// Turns, exchanges and new supports at the same height.
+    /// Turns, reorders, splits, merges, exchanges and new supports at the same height.
     Local,
     /// Those, and every other support for an inferred primitive that carries nothing.
     RelocateLeaves,
 }
 
 /// Every move on `state` within `reach`, in a fixed order: turns of its inferred primitives
-/// first (they keep every height), then reorders of their columns (which keep what they
-/// carry where it is), then exchanges of them, then new supports for any
+/// first (they keep every height), then reorders of their columns, splits and merges (which
+/// keep what they carry where it is), then exchanges of them, then new supports for any
 /// primitive, then (with [`Reach::RelocateLeaves`]) relocations of the inferred ones that
 /// carry nothing.
 /// `placement` is where the build stands, which tells a new bridge's lower support from its
@@ -76,6 +86,7 @@ pub fn moves(problem: &Problem, state: &State, placement: &Placement, reach: Rea
     for column in columns(problem, state) {
         out.extend(reorders(problem, &column));
     }
+    out.extend(splits_and_merges(problem, state));
     for (i, x) in state.steps.iter().enumerate() {
         for y in &state.steps[i + 1..] {
             if (x.target.is_none() || y.target.is_none()) && ty(x.prim) != ty(y.prim) {
@@ -233,6 +244,81 @@ fn next_permutation(p: &mut [usize]) -> bool {
     true
 }
 
+/// The splits and merges of `state` ([`Move::Split`], [`Move::Merge`]): for each inferred
+/// primitive, each pair of inferred primitives as tall as it that carry nothing (by type,
+/// the first of each in step order, lower one first) or that stand one on the other and
+/// carry nothing else; then for each inferred primitive resting alone on another that
+/// carries nothing else, each inferred primitive carrying nothing as tall as the two (by
+/// type, the first).
+fn splits_and_merges(problem: &Problem, state: &State) -> Vec<Move> {
+    let n = problem.n();
+    let mut carried: Vec<Vec<u8>> = vec![Vec::new(); n];
+    for a in &state.steps {
+        for b in a.support.supports() {
+            carried[b as usize].push(a.prim);
+        }
+    }
+    let height = |p: u8| problem.types[problem.prims[p as usize].ty].size.z;
+    let ty = |p: u8| problem.prims[p as usize].ty;
+    let inferred: Vec<u8> = state.steps.iter().filter(|a| a.target.is_none()).map(|a| a.prim).collect();
+    let leaves: Vec<u8> = inferred.iter().copied().filter(|&p| carried[p as usize].is_empty()).collect();
+    // The first leaf of each type, among those `allowed`.
+    let firsts = |allowed: &dyn Fn(u8) -> bool| {
+        let mut out: Vec<u8> = Vec::new();
+        for &l in leaves.iter().filter(|&&l| allowed(l)) {
+            if out.iter().all(|&o| ty(o) != ty(l)) {
+                out.push(l);
+            }
+        }
+        out
+    };
+    // Inferred pairs, `upper` resting on `lower` alone, which carries nothing else.
+    let stacked: Vec<(u8, u8)> = inferred
+        .iter()
+        .filter_map(|&upper| match state.step_of(upper)?.support {
+            Support::On(lower) if state.target_of(lower).is_none() && carried[lower as usize] == [upper] => {
+                Some((lower, upper))
+            }
+            _ => None,
+        })
+        .collect();
+    let mut out = Vec::new();
+    for &prim in &inferred {
+        let above = carried_by(state, n, prim);
+        let tall = |lower: u8, upper: u8| (height(lower) + height(upper) - height(prim)).abs() <= SAME_HEIGHT_M;
+        let mut pairs: Vec<(u8, u8)> = Vec::new();
+        for lower in firsts(&|l| l != prim && !above[l as usize]) {
+            let uppers = firsts(&|u| u != prim && u != lower && !above[u as usize]);
+            pairs.extend(uppers.into_iter().map(|upper| (lower, upper)));
+        }
+        // A stacked pair that carries nothing moves as it stands.
+        let free = |&&(l, u): &&(u8, u8)| carried[u as usize].is_empty() && l != prim && !above[l as usize];
+        pairs.extend(stacked.iter().filter(free));
+        for (lower, upper) in pairs.into_iter().filter(|&(l, u)| tall(l, u)) {
+            out.push(Move::Split { prim, lower, upper });
+        }
+    }
+    for &(lower, upper) in &stacked {
+        let above = carried_by(state, n, upper);
+        let tall = height(lower) + height(upper);
+        let intos = firsts(&|i| i != lower && i != upper && !above[i as usize]);
+        for &into in intos.iter().filter(|&&i| (height(i) - tall).abs() <= SAME_HEIGHT_M) {
+            out.push(Move::Merge { lower, upper, into });
+        }
+    }
+    out
+}
+
+/// `support` with primitive `from` replaced by `to`.
+fn replaced(support: Support, from: u8, to: u8) -> Support {
+    let swap = |p: u8| if p == from { to } else { p };
+    match support {
+        Support::Table => Support::Table,
+        Support::On(b) => Support::On(swap(b)),
+        Support::Along { axis, low, high } => Support::Along { axis, low: swap(low), high: swap(high) },
+    }
+}
+
 /// Which of the `n` primitives `prim` carries, directly or through others.
 fn carried_by(state: &State, n: usize, prim: u8) -> Vec<bool> {
     let mut above = vec![false; n];
@@ -253,6 +339,32 @@ fn carried_by(state: &State, n: usize, prim: u8) -> Vec<bool> {
 /// `state` with `mv` made, if the changed build passes the operator filter step by step. Its
 /// steps keep their order, except that a primitive waits for its new supports.
 pub fn apply(problem: &Problem, rules: &Rules, state: &State, mv: Move) -> Option<State> {
+    // A split or merge moves three primitives' supports and leaves every identity in place.
+    let moved = match mv {
+        Move::Split { prim, lower, upper } => Some([
+            (prim, state.step_of(lower)?.support),
+            (lower, state.step_of(prim)?.support),
+            (upper, Support::On(lower)),
+        ])
+        .map(|m| (m, (prim, upper))),
+        Move::Merge { lower, upper, into } => Some([
+            (into, state.step_of(lower)?.support),
+            (lower, state.step_of(into)?.support),
+            (upper, Support::On(lower)),
+        ])
+        .map(|m| (m, (upper, into))),
+        _ => None,
+    };
+    if let Some((supports, (from, to))) = moved {
+        let steps = state.steps.iter().map(|step| {
+            let support = supports
+                .iter()
+                .find(|(p, _)| *p == step.prim)
+                .map_or_else(|| replaced(step.support, from, to), |(_, s)| *s);
+            Action { support, ..*step }
+        });
+        return rebuild(problem, rules, steps.collect());
+    }
     // Who stands where `p` stood.
     let swap = |p: u8| match mv {
         Move::Exchange { a, b } if p == a => b,

@@ -1017,6 +1017,48 @@ fn a_hidden_column_restacks_in_any_order_of_its_types_at_its_height() {
 }
 
 #[test]
+fn two_hidden_bricks_merge_into_a_hidden_pillar_as_tall_and_split_back() {
+    use copycell_planner::polish::{self, Move, Reach};
+    use copycell_planner::positions::{Rigour, place_as};
+    use copycell_planner::strips::Support;
+    // gen-17 hides two bricks, one on the other, under a detected plate, and a pillar on the
+    // table that carries nothing: the pillar stands as tall as the two bricks. Merged, the
+    // pillar carries the plate at the same height and the bricks stand where it stood; split,
+    // the pillar's place goes back to the two bricks.
+    let (g, settings) = (suite::generated(17), Settings::default());
+    let (problem, rules, truth) = true_build_of(&g, &settings);
+    let type_name = |p: u8| problem.types[problem.prims[p as usize].ty].name.as_str();
+    let hidden = |p: u8| truth.target_of(p).is_none();
+    let carrying = |state: &State, p: u8| state.steps.iter().any(|a| a.support.supports().any(|b| b == p));
+    let placed = |state: &State| place_as(&problem, &settings, state, Rigour::Paper).unwrap();
+    let all = |state: &State| polish::moves(&problem, state, &placed(state), Reach::RelocateLeaves);
+    let merge = all(&truth)
+        .into_iter()
+        .find(|m| {
+            matches!(*m, Move::Merge { lower, upper, into }
+                if type_name(lower) == "brick-80" && type_name(upper) == "brick-80" && type_name(into) == "pillar-60")
+        })
+        .expect("the two hidden bricks merge into the hidden pillar");
+    let Move::Merge { lower, upper, into } = merge else { unreachable!() };
+    assert!(hidden(lower) && hidden(upper) && hidden(into) && !carrying(&truth, into));
+    assert_eq!(truth.step_of(upper).map(|a| a.support), Some(Support::On(lower)));
+    let carried: Vec<_> = truth.steps.iter().filter(|a| a.support.supports().any(|b| b == upper)).copied().collect();
+    assert!(carried.len() == 1 && carried[0].target.is_some(), "{carried:?}");
+    let merged = polish::apply(&problem, &rules, &truth, merge).expect("the merge passes the operator filter");
+    let plate = merged.step_of(carried[0].prim).unwrap();
+    assert!(plate.support.supports().any(|b| b == into) && plate.target == carried[0].target, "{plate:?}");
+    assert!((merged.top(&problem, into) - truth.top(&problem, upper)).abs() < 1e-12);
+    assert_eq!(merged.step_of(lower).map(|a| a.support), truth.step_of(into).map(|a| a.support));
+    assert!(!carrying(&merged, upper));
+    let back: Vec<Move> = all(&merged)
+        .into_iter()
+        .filter(|&m| matches!(m, Move::Split { .. }))
+        .filter(|&m| polish::apply(&problem, &rules, &merged, m).is_some_and(|s| by_prim(&s) == by_prim(&truth)))
+        .collect();
+    assert_eq!(back, [Move::Split { prim: into, lower, upper }]);
+}
+
+#[test]
 fn polishing_earlier_bests_climbs_through_builds_the_best_beats() {
     use copycell_planner::fidelity::{TOLERANCE_M, fidelity};
     use copycell_planner::search::ranks_above;
