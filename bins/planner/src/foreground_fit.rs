@@ -169,6 +169,9 @@ impl MaskEvidence {
     }
 }
 
+/// A place for a box, and what it costs there ([`Coverage::cost`]).
+type Scored = (isize, Vector2<f64>);
+
 /// Spots that explain fewer cells of the structure than this are noise (a detection's box a
 /// little off its silhouette), not a hidden primitive; and the unexplained cells of the
 /// structure are looked for in groups at least this large.
@@ -397,8 +400,9 @@ impl Coverage {
         }
     }
 
-    /// `spot` (a cost and where `b` has it) or the cheapest of `b` moved to a point of a grid
-    /// [`FINE_STEP_M`] apart around it, one coarse step each way, where `allowed` holds.
+    /// `spot` (a cost and where `b` has it), or better: from it, `b` moves a step of
+    /// [`FINE_STEP_M`] at a time to the cheapest of the eight points around it (where
+    /// `allowed` holds) while that lowers the cost, within one coarse step of `spot` each way.
     fn refine(
         &self,
         e: &MaskEvidence,
@@ -406,25 +410,40 @@ impl Coverage {
         spot: (isize, Vector2<f64>),
         allowed: &dyn Fn(&WorldBox) -> bool,
     ) -> (isize, Vector2<f64>) {
-        let mut best = spot;
         let k = (COARSE_STEP_M / FINE_STEP_M).round() as i32;
-        for i in -k..=k {
-            for j in -k..=k {
+        let side = (2 * k + 1) as usize;
+        // The points scored already, by their steps from `spot`.
+        let mut tried = vec![false; side * side];
+        tried[k as usize * side + k as usize] = true;
+        let (mut best, mut at): (_, (i32, i32)) = (spot, (0, 0));
+        loop {
+            // The cheapest point around so far, and its steps from `spot`.
+            let mut next: Option<(Scored, (i32, i32))> = None;
+            for (di, dj) in [(-1, -1), (-1, 0), (-1, 1), (0, -1), (0, 1), (1, -1), (1, 0), (1, 1)] {
+                let (i, j) = (at.0 + di, at.1 + dj);
+                if i.abs() > k
+                    || j.abs() > k
+                    || std::mem::replace(&mut tried[(i + k) as usize * side + (j + k) as usize], true)
+                {
+                    continue;
+                }
                 let xy = spot.1 + Vector2::new(i as f64, j as f64) * FINE_STEP_M;
                 let moved = moved_to(b, xy);
                 if !allowed(&moved) {
                     continue;
                 }
+                let below = next.map_or(best.0, |n| n.0.0);
                 let seen = e.silhouette.project(&e.camera, &moved);
-                if self.best_possible(&seen) < best.0 {
+                if self.best_possible(&seen) < below {
                     let c = self.cost(e, &seen);
-                    if c < best.0 {
-                        best = (c, xy);
+                    if c < below {
+                        next = Some(((c, xy), (i, j)));
                     }
                 }
             }
+            let Some((better, step)) = next else { return best };
+            (best, at) = (better, step);
         }
-        best
     }
 
     /// The table region from which `b` (at its height) could cover an unexplained cell of

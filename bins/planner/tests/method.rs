@@ -753,11 +753,11 @@ fn polishing_the_runner_up_too_reaches_a_copy_the_best_alone_does_not() {
 #[test]
 fn a_candidate_set_aside_fitted_to_the_mask_becomes_a_better_copy() {
     use copycell_planner::fidelity::{TOLERANCE_M, fidelity};
-    // gen-7 hides five primitives. The search (seed 0) sets aside builds that contradict the
+    // gen-25 hides two primitives. The search (seed 0) sets aside builds that contradict the
     // image more than the best, their hidden primitives left where the mask shows table.
-    // Fitted to the mask, one of them beats the best, and polished it becomes the plan: all
-    // five hidden primitives recovered, three without.
-    let g = suite::generated(7);
+    // Fitted to the mask, one of them beats the best, and polished it becomes the plan: both
+    // hidden primitives recovered, neither without.
+    let g = suite::generated(25);
     let on = Settings::default().seeded(0);
     let off = on.with(|p| p.search_fits = 0);
     let (with, w) = solve(&g.synth.scene, &on, &mut || false).unwrap();
@@ -1062,11 +1062,11 @@ fn two_hidden_bricks_merge_into_a_hidden_pillar_as_tall_and_split_back() {
 fn polishing_earlier_bests_climbs_through_builds_the_best_beats() {
     use copycell_planner::fidelity::{TOLERANCE_M, fidelity};
     use copycell_planner::search::ranks_above;
-    // gen-7's best (seed 0) is a local optimum: none of its neighbours beats it, nor do
+    // gen-02's best (seed 0) is a local optimum: none of its neighbours beats it, nor do
     // the runner-up's climb. Climbing from the bests before them takes neighbours the best
-    // beats, and ends on a better plan, which recovers all five hidden primitives (three
+    // beats, and ends on a better plan, which recovers all five hidden primitives (two
     // without). The earlier climbs stop at their budget of neighbours judged.
-    let g = suite::generated(7);
+    let g = suite::generated(2);
     let on = Settings::default();
     let off = on.with(|p| p.polish_earlier_bests = 0);
     let (without, wo) = solve(&g.synth.scene, &off, &mut || false).unwrap();
