@@ -403,13 +403,7 @@ impl Coverage {
     /// `spot` (a cost and where `b` has it), or better: from it, `b` moves a step of
     /// [`FINE_STEP_M`] at a time to the cheapest of the eight points around it (where
     /// `allowed` holds) while that lowers the cost, within one coarse step of `spot` each way.
-    fn refine(
-        &self,
-        e: &MaskEvidence,
-        b: &WorldBox,
-        spot: (isize, Vector2<f64>),
-        allowed: &dyn Fn(&WorldBox) -> bool,
-    ) -> (isize, Vector2<f64>) {
+    fn refine(&self, e: &MaskEvidence, b: &WorldBox, spot: Scored, allowed: &dyn Fn(&WorldBox) -> bool) -> Scored {
         let k = (COARSE_STEP_M / FINE_STEP_M).round() as i32;
         let side = (2 * k + 1) as usize;
         // The points scored already, by their steps from `spot`.

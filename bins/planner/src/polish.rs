@@ -12,10 +12,10 @@
 //! plates under a detection stands as tall in any order, and the mask tells which order it
 //! is; a hidden pillar under a plate stands as tall as two hidden bricks. These moves list
 //! such neighbours; the search places and scores them as it does its rollouts, and keeps one
-//! only if it beats the best. Optionally ([`Reach::RelocateLeaves`]) a hidden primitive that carries nothing may also
-//! move to any other support, at any height, turned either way: the rollout that placed it
-//! put it where no detection needed it, often on the table, where the mask shows it bridging
-//! two detected primitives or standing beside one.
+//! only if it beats the best. Optionally ([`Reach::RelocateLeaves`]) a hidden primitive that
+//! carries nothing may also move to any other support, at any height, turned either way: the
+//! rollout that placed it put it where no detection needed it, often on the table, where the
+//! mask shows it bridging two detected primitives or standing beside one.
 
 use copycell_geometry::Axis;
 
@@ -83,10 +83,11 @@ pub fn moves(problem: &Problem, state: &State, placement: &Placement, reach: Rea
     let square = |a: &Action| problem.types[problem.prims[a.prim as usize].ty].square;
     let mut out: Vec<Move> = inferred.iter().filter(|a| !square(a)).map(|a| Move::Turn { prim: a.prim }).collect();
     let ty = |p: u8| problem.prims[p as usize].ty;
-    for column in columns(problem, state) {
+    let carried = carried_of(problem, state);
+    for column in columns_in(state, &carried) {
         out.extend(reorders(problem, &column));
     }
-    out.extend(splits_and_merges(problem, state));
+    out.extend(splits_and_merges(problem, state, &carried));
     for (i, x) in state.steps.iter().enumerate() {
         for y in &state.steps[i + 1..] {
             if (x.target.is_none() || y.target.is_none()) && ty(x.prim) != ty(y.prim) {
@@ -96,12 +97,7 @@ pub fn moves(problem: &Problem, state: &State, placement: &Placement, reach: Rea
     }
     // What carries something once built.
     let n = problem.n();
-    let mut carries = vec![false; n];
-    for a in &state.steps {
-        for b in a.support.supports() {
-            carries[b as usize] = true;
-        }
-    }
+    let carries: Vec<bool> = carried.iter().map(|c| !c.is_empty()).collect();
     // Which of two supports is a bridge's lower, by where the build stands.
     let along = |axis: Axis, b: u8, c: u8| {
         let k = axis.index();
@@ -172,25 +168,15 @@ pub fn moves(problem: &Problem, state: &State, placement: &Placement, reach: Rea
 /// but the lowest resting on the one below alone, which carries nothing else. At most
 /// [`MAX_COLUMN`] of a longer run, from its bottom.
 pub fn columns(problem: &Problem, state: &State) -> Vec<Vec<u8>> {
-    let n = problem.n();
-    let mut carried: Vec<Vec<u8>> = vec![Vec::new(); n];
-    for a in &state.steps {
-        for b in a.support.supports() {
-            carried[b as usize].push(a.prim);
-        }
-    }
-    // The inferred primitive resting on inferred `p` alone, if `p` carries only it.
-    let next = |p: u8| match carried[p as usize][..] {
-        [q] if state.target_of(q).is_none() && state.step_of(q).is_some_and(|a| a.support == Support::On(p)) => Some(q),
-        _ => None,
-    };
+    columns_in(state, &carried_of(problem, state))
+}
+
+/// [`columns`], `carried` saying what rests on each primitive ([`carried_of`]).
+fn columns_in(state: &State, carried: &[Vec<u8>]) -> Vec<Vec<u8>> {
+    let next = |p: u8| sole_upper(state, carried, p);
     let mut out = Vec::new();
     for a in state.steps.iter().filter(|a| a.target.is_none()) {
-        let below = match a.support {
-            Support::On(b) if state.target_of(b).is_none() => Some(b),
-            _ => None,
-        };
-        if below.is_some_and(|b| next(b) == Some(a.prim)) {
+        if matches!(a.support, Support::On(b) if next(b) == Some(a.prim)) {
             continue;
         }
         let mut column = vec![a.prim];
@@ -250,14 +236,8 @@ fn next_permutation(p: &mut [usize]) -> bool {
 /// carry nothing else; then for each inferred primitive resting alone on another that
 /// carries nothing else, each inferred primitive carrying nothing as tall as the two (by
 /// type, the first).
-fn splits_and_merges(problem: &Problem, state: &State) -> Vec<Move> {
+fn splits_and_merges(problem: &Problem, state: &State, carried: &[Vec<u8>]) -> Vec<Move> {
     let n = problem.n();
-    let mut carried: Vec<Vec<u8>> = vec![Vec::new(); n];
-    for a in &state.steps {
-        for b in a.support.supports() {
-            carried[b as usize].push(a.prim);
-        }
-    }
     let height = |p: u8| problem.types[problem.prims[p as usize].ty].size.z;
     let ty = |p: u8| problem.prims[p as usize].ty;
     let inferred: Vec<u8> = state.steps.iter().filter(|a| a.target.is_none()).map(|a| a.prim).collect();
@@ -272,13 +252,12 @@ fn splits_and_merges(problem: &Problem, state: &State) -> Vec<Move> {
         }
         out
     };
-    // Inferred pairs, `upper` resting on `lower` alone, which carries nothing else.
+    // Inferred pairs, `upper` resting on `lower` alone, which carries nothing else, in the
+    // uppers' step order.
     let stacked: Vec<(u8, u8)> = inferred
         .iter()
         .filter_map(|&upper| match state.step_of(upper)?.support {
-            Support::On(lower) if state.target_of(lower).is_none() && carried[lower as usize] == [upper] => {
-                Some((lower, upper))
-            }
+            Support::On(lower) if sole_upper(state, carried, lower) == Some(upper) => Some((lower, upper)),
             _ => None,
         })
         .collect();
@@ -307,6 +286,32 @@ fn splits_and_merges(problem: &Problem, state: &State) -> Vec<Move> {
         }
     }
     out
+}
+
+/// What rests on each of `problem`'s primitives in `state`.
+fn carried_of(problem: &Problem, state: &State) -> Vec<Vec<u8>> {
+    let mut carried: Vec<Vec<u8>> = vec![Vec::new(); problem.n()];
+    for a in &state.steps {
+        for b in a.support.supports() {
+            carried[b as usize].push(a.prim);
+        }
+    }
+    carried
+}
+
+/// The inferred primitive resting on inferred `lower` alone, if `lower` carries only it
+/// (`carried`: [`carried_of`]).
+fn sole_upper(state: &State, carried: &[Vec<u8>], lower: u8) -> Option<u8> {
+    match carried[lower as usize][..] {
+        [upper]
+            if state.target_of(lower).is_none()
+                && state.target_of(upper).is_none()
+                && state.step_of(upper).is_some_and(|a| a.support == Support::On(lower)) =>
+        {
+            Some(upper)
+        }
+        _ => None,
+    }
 }
 
 /// `support` with primitive `from` replaced by `to`.

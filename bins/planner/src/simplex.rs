@@ -51,10 +51,6 @@ impl Equations {
         self.b.push(rhs);
     }
 
-    pub fn rows(&self) -> usize {
-        self.b.len()
-    }
-
     /// Whether some `λ ≥ 0` satisfies every equation (to within [`FEASIBILITY_TOL`]).
     pub fn solvable(&self) -> bool {
         let (m, n) = (self.b.len(), self.cols);

@@ -234,7 +234,8 @@ impl Edges {
         let corners = projected_corners(camera, camera_from_world, b)?;
         let eye = camera.t_world_camera.translation.vector;
         // Per axis and side (bit set: the high side), whether that face is turned towards
-        // the camera; `None` when the camera lies in a face's plane.
+        // the camera; `edge_on` when the camera lies in a face's plane, where that face is
+        // turned neither way.
         let mut facing = [[false; 2]; 3];
         let mut edge_on = false;
         for k in 0..3 {
