@@ -265,7 +265,7 @@ impl Coverage {
     /// What `others` cover, over the whole mask, with the unexplained cells
     /// ([`Coverage::reaching`]).
     fn new(e: &MaskEvidence, others: &[WorldBox]) -> Coverage {
-        let mut cover = Coverage::over(e, others, CellRect { cols: (0, e.mask.cols), rows: (0, e.mask.rows) });
+        let mut cover = Coverage::over(e, others, e.silhouette.whole());
         cover.unexplained = match e.mask.without(&cover.covered) {
             None => Vec::new(),
             Some(open) => groups(&open, |c, r| c >= 0 && r >= 0 && open.get(c as u32, r as u32))

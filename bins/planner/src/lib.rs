@@ -13,8 +13,9 @@
 //!
 //! [`fitting`] places, judges and fits the polish's neighbours, on several threads.
 //! [`convex`] is the one gateway to clarabel; [`active_set`] is the exact solver the position
-//! problems use, and [`simplex`] the one the static check's LP uses. [`synth`] and [`suite`] make the benchmark's scenes, [`verify`] and [`bench`]
-//! judge plans, [`render`] draws them, and [`service`] is the process's logic.
+//! problems use, and [`simplex`] the one the static check's LP uses. [`synth`] and [`suite`]
+//! make the benchmark's scenes, [`verify`] and [`bench`] judge plans, [`render`] draws them,
+//! and [`service`] is the process's logic.
 
 pub mod active_set;
 pub mod bench;

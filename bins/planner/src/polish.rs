@@ -314,16 +314,6 @@ fn sole_upper(state: &State, carried: &[Vec<u8>], lower: u8) -> Option<u8> {
     }
 }
 
-/// `support` with primitive `from` replaced by `to`.
-fn replaced(support: Support, from: u8, to: u8) -> Support {
-    let swap = |p: u8| if p == from { to } else { p };
-    match support {
-        Support::Table => Support::Table,
-        Support::On(b) => Support::On(swap(b)),
-        Support::Along { axis, low, high } => Support::Along { axis, low: swap(low), high: swap(high) },
-    }
-}
-
 /// Which of the `n` primitives `prim` carries, directly or through others.
 fn carried_by(state: &State, n: usize, prim: u8) -> Vec<bool> {
     let mut above = vec![false; n];
@@ -365,7 +355,7 @@ pub fn apply(problem: &Problem, rules: &Rules, state: &State, mv: Move) -> Optio
             let support = supports
                 .iter()
                 .find(|(p, _)| *p == step.prim)
-                .map_or_else(|| replaced(step.support, from, to), |(_, s)| *s);
+                .map_or_else(|| step.support.renamed(|p| if p == from { to } else { p }), |(_, s)| *s);
             Action { support, ..*step }
         });
         return rebuild(problem, rules, steps.collect());
@@ -380,11 +370,9 @@ pub fn apply(problem: &Problem, rules: &Rules, state: &State, mv: Move) -> Optio
         _ => p,
     };
     let changed = state.steps.iter().map(|step| {
-        let support = match (mv, step.support) {
-            (Move::Rest { prim, support } | Move::Relocate { prim, support, .. }, _) if prim == step.prim => support,
-            (_, Support::Table) => Support::Table,
-            (_, Support::On(b)) => Support::On(swap(b)),
-            (_, Support::Along { axis, low, high }) => Support::Along { axis, low: swap(low), high: swap(high) },
+        let support = match mv {
+            Move::Rest { prim, support } | Move::Relocate { prim, support, .. } if prim == step.prim => support,
+            _ => step.support.renamed(swap),
         };
         let prim = swap(step.prim);
         // A square primitive in a turned one's place is not turned; one of another type in a

@@ -5,9 +5,9 @@
 //! faces. The structure stands if contact forces exist at the corners of those rectangles,
 //! pushing (never pulling) and within the friction cone, that hold every body in
 //! equilibrium: a linear feasibility problem, solved by the simplex method
-//! ([`crate::simplex`]). The rectangles are first
-//! shrunk by the stability margin, so a structure that passes keeps its centres of mass at
-//! least that far inside their support regions. With `check_prefixes` every intermediate
+//! ([`crate::simplex`]). The rectangles are first shrunk by the stability margin, so a
+//! structure that passes keeps its centres of mass at least that far inside their support
+//! regions. With `check_prefixes` every intermediate
 //! structure of the build order is checked, since the arm builds them all. Bodies that do not
 //! touch share no force, so each prefix needs checking only over the group of touching
 //! primitives its newest step joins; a search remembers the prefixes found standing

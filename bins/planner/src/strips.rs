@@ -44,6 +44,15 @@ impl Support {
         };
         a.into_iter().chain(b)
     }
+
+    /// The same support with each primitive `p` it names replaced by `f(p)`.
+    pub fn renamed(self, f: impl Fn(u8) -> u8) -> Support {
+        match self {
+            Support::Table => Support::Table,
+            Support::On(b) => Support::On(f(b)),
+            Support::Along { axis, low, high } => Support::Along { axis, low: f(low), high: f(high) },
+        }
+    }
 }
 
 /// One operator: move primitive `prim`, rotated or not, onto `support`, matching `target`

@@ -487,13 +487,7 @@ pub fn random_truth(library: &Library, n: usize, rng: &mut SmallRng, settings: &
                 type_name: problem.types[problem.prims[a.prim as usize].ty].name,
                 rotated: a.rotated,
                 center: placement.centers[a.prim as usize],
-                support: match a.support {
-                    Support::Table => Support::Table,
-                    Support::On(b) => Support::On(renumber(b)),
-                    Support::Along { axis, low, high } => {
-                        Support::Along { axis, low: renumber(low), high: renumber(high) }
-                    }
-                },
+                support: a.support.renamed(renumber),
             })
             .collect();
         return Some(Truth { prims });

@@ -523,9 +523,8 @@ pub struct PlannerSection {
     /// Once the search stops, at most this many neighbouring builds placed to polish the
     /// best: an inferred primitive turned, two of different types swapped, a column of
     /// inferred ones restacked in another order, one split into two as tall or two merged,
-    /// or a primitive resting on other supports,
-    /// keeping a neighbour that explains the image better, or as well and is tidier (0: off).
-    /// The limit holds for each plan polished.
+    /// or a primitive resting on other supports, keeping a neighbour that explains the image
+    /// better, or as well and is tidier (0: off). The limit holds for each plan polished.
     pub polish_moves: u64,
     /// Polish the search's runner-up too (the best plan before its last), and keep the better
     /// of the two polished plans: the runner-up is often another structure, whose neighbours

@@ -91,6 +91,11 @@ impl Silhouette {
         }
     }
 
+    /// Every cell of the grid.
+    pub fn whole(&self) -> CellRect {
+        CellRect { cols: (0, self.cols), rows: (0, self.rows) }
+    }
+
     /// The cells whose centre may fall in `b`'s projection (a cell's worth wider each way);
     /// the whole grid when a corner lies behind the camera.
     pub fn rect_of(&self, camera: &Camera, b: &WorldBox) -> CellRect {
@@ -99,9 +104,7 @@ impl Silhouette {
 
     /// [`Silhouette::rect_of`] for a box projected to `projected` (`None`: not wholly in front).
     fn rect_around(&self, projected: Option<(f64, f64, f64, f64)>) -> CellRect {
-        let Some((u0, v0, u1, v1)) = projected else {
-            return CellRect { cols: (0, self.cols), rows: (0, self.rows) };
-        };
+        let Some((u0, v0, u1, v1)) = projected else { return self.whole() };
         let c = f64::from(self.cell_px);
         let clamp = |x: f64, n: u32| x.clamp(0.0, f64::from(n)) as u32;
         CellRect {
@@ -393,7 +396,7 @@ mod tests {
                 }
             });
             let mut cells = 0;
-            for (col, row) in (CellRect { cols: (0, mask.cols), rows: (0, mask.rows) }).cells() {
+            for (col, row) in s.whole().cells() {
                 let hit = s.hits(col, row, &b);
                 cells += usize::from(hit);
                 assert_eq!(from_runs[(row * mask.cols + col) as usize], hit, "{b:?} at ({col}, {row})");
